@@ -1,0 +1,54 @@
+"""The ``dynid`` command line.
+
+Each sub-command lives in its own module of this package and exposes
+``register(subparsers)``, which adds an :mod:`argparse` parser whose
+``func(args) -> int`` runs it.  Modules are discovered, so adding a command
+touches no other file.  Library code never prints or exits; this boundary
+catches :class:`~dynid_env.errors.DynIdError`, prints one line and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from ..errors import DynIdError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="dynid",
+        description="Dynamic parameter identification of robot manipulators.",
+    )
+    parser.add_argument("--version", action="version", version=f"dynid-env {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.func(args) or 0)
+    except DynIdError as exc:
+        print(f"dynid {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"dynid {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

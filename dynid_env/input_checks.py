@@ -1,0 +1,79 @@
+"""Input checks shared by every layer: shapes and finiteness, with messages that
+say what was expected, what came, and where the first bad value is."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import NonFiniteError, ShapeError, UnknownOptionError
+
+
+def as_float_array(x, name: str, *, ndim: int | None = None, shape: Sequence[int | None] | None = None,
+                   allow_complex: bool = False) -> np.ndarray:
+    """Return ``x`` as a float (or complex) ndarray, checking dimensions and shape.
+
+    ``shape`` entries that are ``None`` are free.  The message names ``name`` and
+    shows the expected and the actual shape.
+    """
+    arr = np.asarray(x)
+    if not allow_complex or not np.iscomplexobj(arr):
+        try:
+            arr = np.asarray(arr, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"expected {name} to be numeric, got {type(x).__name__}") from exc
+    if shape is not None:
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+            raise ShapeError(f"expected {name} of shape {want}, got {arr.shape}")
+    elif ndim is not None and arr.ndim != ndim:
+        raise ShapeError(f"expected {name} with {ndim} dimension(s), got shape {arr.shape}")
+    return arr
+
+
+def check_finite(arr: np.ndarray, name: str, columns: Sequence[str] | None = None) -> np.ndarray:
+    """Raise :class:`NonFiniteError` naming the column and first row holding NaN/inf."""
+    arr = np.asarray(arr)
+    finite = np.isfinite(arr)
+    if finite.all():
+        return arr
+    bad = np.argwhere(~finite)[0]
+    if arr.ndim == 0:
+        raise NonFiniteError(f"{name} is {arr.item()!r}; expected a finite number")
+    if arr.ndim == 1:
+        raise NonFiniteError(f"{name}[{bad[0]}] is {arr[bad[0]]!r}; expected finite values (first bad row {bad[0]})")
+    row, col = int(bad[0]), int(bad[1])
+    col_name = columns[col] if columns is not None and col < len(columns) else f"column {col}"
+    n_bad = int((~finite).any(axis=tuple(range(1, arr.ndim))).sum())
+    raise NonFiniteError(
+        f"{name} has non-finite value {arr[tuple(bad)]!r} in {col_name} at row {row} "
+        f"({n_bad} bad row(s) in all); remove or interpolate those samples first"
+    )
+
+
+def check_states(q, dq, ddq, n_dof: int, *, allow_complex: bool = False):
+    """Validate a batch of joint states; each of shape (M, n_dof) (a single (n_dof,) row is promoted)."""
+    out = []
+    m = None
+    for name, x in (("q", q), ("dq", dq), ("ddq", ddq)):
+        arr = np.asarray(x)
+        if arr.ndim == 1:
+            arr = arr[None, :]
+        arr = as_float_array(arr, name, shape=(m, n_dof), allow_complex=allow_complex)
+        if not np.iscomplexobj(arr):
+            check_finite(arr, name, [f"joint {j + 1}" for j in range(n_dof)])
+        m = arr.shape[0]
+        out.append(arr)
+    return tuple(out)
+
+
+def reject_unknown(kwargs: dict, where: str, allowed: Sequence[str]) -> None:
+    """Raise :class:`UnknownOptionError` for any key of ``kwargs`` not in ``allowed``."""
+    import difflib
+
+    for key in kwargs:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, list(allowed), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise UnknownOptionError(f"{where} got an unknown option {key!r}{hint} (known: {', '.join(sorted(allowed))})")
