@@ -1,0 +1,56 @@
+"""Plugin host of dynid-env: hook specifications, discovery and registries.
+
+Criteria, estimators and backends -- built-in or third-party -- are
+contributed through pluggy hooks (:mod:`plugins.hookspecs`) by modules named
+in the entry-point group ``dynid``.  A :class:`PluginHost` loads that group on
+first use, never on ``import``::
+
+    from plugins import get_host
+    host = get_host()
+    Cond = host.criteria.get("cond")
+    host.criteria.info("cond").dist      # "dynid-env"
+
+Importing this package needs only the standard library and pluggy.  See
+``docs/plugins.md``.
+"""
+
+from .errors import (
+    DuplicatePluginError,
+    DynIdError,
+    PluginError,
+    PluginLoadError,
+    UnknownPluginError,
+)
+from .hookspecs import ENTRY_POINT_GROUP, PROJECT_NAME, hookimpl, hookspec
+from .registry import (
+    BUILTIN_DIST,
+    DISABLE_AUTOLOAD_ENV,
+    PluginFailure,
+    PluginHost,
+    PluginInfo,
+    Registry,
+    SkippedPlugin,
+    autoload_enabled,
+    get_host,
+)
+
+__all__ = [
+    "BUILTIN_DIST",
+    "DISABLE_AUTOLOAD_ENV",
+    "ENTRY_POINT_GROUP",
+    "PROJECT_NAME",
+    "DuplicatePluginError",
+    "DynIdError",
+    "PluginError",
+    "PluginFailure",
+    "PluginHost",
+    "PluginInfo",
+    "PluginLoadError",
+    "Registry",
+    "SkippedPlugin",
+    "UnknownPluginError",
+    "autoload_enabled",
+    "get_host",
+    "hookimpl",
+    "hookspec",
+]
