@@ -247,27 +247,28 @@ class Registry:
 
     def _unknown_error(self, name: str) -> UnknownPluginError:
         known = list(self._entries) + list(self._duplicates)
-        parts = [f"unknown {self.kind} {name!r}"]
+        first = f"unknown {self.kind} {name!r}"
         suggestion = _closest(name, known)
-        if suggestion:
-            parts[0] += f"; did you mean {suggestion!r}?"
+        first += f"; did you mean {suggestion!r}?" if suggestion else "."
+        parts = [first]
         if known:
-            parts.append(f"available: {', '.join(sorted(known))}")
+            parts.append(f"Available: {', '.join(sorted(known))}.")
         else:
-            parts.append(f"no {self.kind} plugins are registered")
+            parts.append(f"No {self.kind} plugins are registered.")
         relevant = [f for f in self.failures if f.kind in (None, self.kind)]
         if relevant:
             parts.append(
                 f"{len(relevant)} plugin(s) failed and may have provided it: "
                 + "; ".join(f.describe() for f in relevant)
-                + " (run `dynid plugins --verbose` for tracebacks)"
+                + " (run `dynid plugins --verbose` for tracebacks)."
             )
         if self._skipped:
             parts.append(
-                f"third-party autoload is disabled by {DISABLE_AUTOLOAD_ENV}; not loaded: "
+                f"Third-party autoload is disabled by {DISABLE_AUTOLOAD_ENV}; not loaded: "
                 + ", ".join(f"{s.name} [{_dist_label(s.dist, s.version)}]" for s in self._skipped)
+                + "."
             )
-        err = UnknownPluginError(". ".join(parts))
+        err = UnknownPluginError(" ".join(parts))
         if len(relevant) == 1:
             # One candidate culprit: chain it so the traceback shows its cause.
             err.__cause__ = relevant[0].error
