@@ -141,7 +141,7 @@ class PluginFailure:
 
     def describe(self) -> str:
         """One line: plugin, provider and error."""
-        return f"{self.name} [{_dist_label(self.dist, self.version)}]: {self.error}"
+        return f"{self.name} ({_dist_label(self.dist, self.version)}): {self.error}"
 
     def format_traceback(self) -> str:
         """The full chained traceback, for ``dynid plugins --verbose``."""
@@ -265,7 +265,7 @@ class Registry:
         if self._skipped:
             parts.append(
                 f"Third-party autoload is disabled by {DISABLE_AUTOLOAD_ENV}; not loaded: "
-                + ", ".join(f"{s.name} [{_dist_label(s.dist, s.version)}]" for s in self._skipped)
+                + ", ".join(f"{s.name} ({_dist_label(s.dist, s.version)})" for s in self._skipped)
                 + "."
             )
         err = UnknownPluginError(" ".join(parts))
@@ -430,8 +430,7 @@ class PluginHost:
             plugin_name = self._pm.register(plugin, name=name)
         except (ValueError, pluggy.PluginValidationError) as exc:
             label = name or getattr(plugin, "__name__", repr(plugin))
-            err = _chained(PluginLoadError, f"could not register plugin {label!r} "
-                           f"[{_dist_label(dist, version)}]: {exc}", exc)
+            err = _chained(PluginLoadError, f"could not register plugin {label!r}: {exc}", exc)
             if strict:
                 raise err from exc
             self._load_failures.append(PluginFailure(label, dist, version, err))
@@ -445,7 +444,7 @@ class PluginHost:
             for hook in unknown:
                 close = difflib.get_close_matches(hook, [h for _, h in KINDS.values()], n=1)
                 hints.append(f"{hook!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
-            err = PluginLoadError(f"plugin {plugin_name!r} [{_dist_label(dist, version)}] implements "
+            err = PluginLoadError(f"plugin {plugin_name!r} implements "
                                   f"unknown hook(s) {', '.join(hints)}; known hooks: "
                                   f"{', '.join(h for _, h in KINDS.values())}")
             if strict:
@@ -483,8 +482,8 @@ class PluginHost:
             plugin = ep.load()
         except Exception as exc:  # any import-time error of a plugin is isolated
             err = _chained(PluginLoadError,
-                           f"could not import entry point {ep.name} = {ep.value!r} "
-                           f"[{_dist_label(dist, version)}]: {type(exc).__name__}: {exc}", exc)
+                           f"could not import entry point {ep.name} = {ep.value!r}: "
+                           f"{type(exc).__name__}: {exc}", exc)
             self._load_failures.append(PluginFailure(label, dist, version, err))
             return
         self._register(plugin, label, dist, version, strict=False)

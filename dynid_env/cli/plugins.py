@@ -1,0 +1,111 @@
+"""``dynid plugins``: list criteria, estimators and backends and who provides them.
+
+Like pytest's header, each entry shows the distribution and version that
+provides it; plugins that failed to load are listed with their error, and
+third-party ones skipped by ``DYNID_DISABLE_PLUGIN_AUTOLOAD`` are shown too.
+Exit status: 0, or 1 with ``--strict`` when any plugin failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import plugins as plugin_host
+from plugins.registry import DISABLE_AUTOLOAD_ENV, KINDS, PluginFailure, PluginHost, PluginInfo
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plugins",
+        help="list criteria, estimators and backends with their providers",
+        description=__doc__.split("\n\n")[0],
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    parser.add_argument("--strict", action="store_true", help="exit with status 1 if any plugin failed")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="show the full traceback of each failed plugin")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    # Looked up at call time so that tests (and embedding apps) can swap the host.
+    host = plugin_host.get_host()
+    report = collect(host)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(format_text(report, host.failures if args.verbose else None))
+    return 1 if args.strict and report["failures"] else 0
+
+
+def collect(host: PluginHost) -> dict:
+    """Everything ``dynid plugins`` shows, as JSON-ready data."""
+    from .. import __version__
+
+    report: dict = {
+        "dynid_env": __version__,
+        "group": plugin_host.ENTRY_POINT_GROUP,
+        "autoload": host.autoload,
+    }
+    for attr in KINDS:
+        report[attr] = [_info_json(i) for i in host.registry(attr).infos()]
+    report["distributions"] = [{"name": d, "version": v} for d, v in host.distributions()]
+    report["failures"] = [_failure_json(f) for f in host.failures]
+    report["skipped"] = [{"plugin": s.name, "dist": s.dist, "version": s.version, "value": s.value,
+                          "reason": s.reason} for s in host.skipped]
+    return report
+
+
+def _info_json(info: PluginInfo) -> dict:
+    return {"name": info.name, "class": f"{info.module}.{info.obj.__qualname__}", "module": info.module,
+            "dist": info.dist, "version": info.version, "plugin": info.plugin, "builtin": info.builtin}
+
+
+def _failure_json(failure: PluginFailure) -> dict:
+    cause = failure.error.__cause__
+    return {"plugin": failure.name, "dist": failure.dist, "version": failure.version,
+            "kind": failure.kind, "error": str(failure.error),
+            "error_type": type(failure.error).__name__,
+            "cause": None if cause is None else f"{type(cause).__name__}: {cause}"}
+
+
+def _provider(dist: str | None, version: str | None) -> str:
+    if dist is None:
+        return "(registered at run time)"
+    return f"{dist} {version}" if version else dist
+
+
+def format_text(report: dict, failures: list[PluginFailure] | None = None) -> str:
+    """The human-readable listing; ``failures`` given -> their tracebacks appended."""
+    autoload = "on" if report["autoload"] else f"off ({DISABLE_AUTOLOAD_ENV} is set)"
+    dists = ", ".join(f"{d['name']}-{d['version']}" if d["version"] else d["name"]
+                      for d in report["distributions"]) or "none"
+    lines = [f"dynid-env {report['dynid_env']} -- entry-point group '{report['group']}', "
+             f"third-party autoload {autoload}",
+             f"plugins: {dists}"]
+    for attr in KINDS:
+        rows = report[attr]
+        lines += ["", f"{attr} ({len(rows)}):"]
+        if not rows:
+            lines.append("  (none)")
+            continue
+        table = [(r["name"], r["class"], _provider(r["dist"], r["version"])) for r in rows]
+        widths = [max(len(row[c]) for row in table) for c in range(2)]
+        lines += [f"  {a.ljust(widths[0])}  {b.ljust(widths[1])}  {c}" for a, b, c in table]
+    if report["failures"]:
+        lines += ["", f"failed ({len(report['failures'])}):"]
+        for f in report["failures"]:
+            what = f" [{f['kind']}]" if f["kind"] else ""
+            lines.append(f"  {f['plugin']} ({_provider(f['dist'], f['version'])}){what}: {f['error']}")
+        if failures is None:
+            lines.append("  (run `dynid plugins --verbose` for tracebacks)")
+    if report["skipped"]:
+        lines += ["", f"skipped ({len(report['skipped'])}), because {DISABLE_AUTOLOAD_ENV} is set:"]
+        lines += [f"  {s['plugin']} ({_provider(s['dist'], s['version'])}) = {s['value']}"
+                  for s in report["skipped"]]
+    if failures:
+        lines += ["", "tracebacks:"]
+        for f in failures:
+            lines += ["", f"--- {f.name}", f.format_traceback().rstrip()]
+    return "\n".join(lines)
