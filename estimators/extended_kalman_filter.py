@@ -1,0 +1,203 @@
+r"""Extended Kalman filter on the state-space robot model, parameters in the state.
+
+State :math:`x = (q, \dot q, \theta)` (length ``2 n + N``), input the measured
+torque :math:`\tau`, measurement :math:`z = q` (optionally also :math:`\dot q`):
+
+.. math::
+
+    \dot x = \begin{pmatrix} \dot q \\ M(q;\theta)^{-1}\big(\tau - h(q,\dot q;\theta)\big) \\ 0\end{pmatrix},
+    \qquad z_k = q_k + v_k .
+
+The forward dynamics come from the linear model's regressor alone (the model
+is affine in :math:`\ddot q`): :math:`h = Y(q,\dot q,0)\theta` and column ``i``
+of :math:`M` is :math:`Y(q,\dot q,e_i)\theta - h`.  Between samples the state is
+integrated by one RK4 step with :math:`\tau` linearly interpolated; the
+transition Jacobian is a forward finite difference of that step, evaluated
+for all perturbed states in one batched regressor call.
+
+Initialisation (documented because the EKF is sensitive to it, as the paper's
+reference [13] notes):
+
+* :math:`q_0, \dot q_0` from the first sample (``dq`` if given, else a finite difference);
+* :math:`\theta_0` = ``theta0`` if given, else ordinary least squares on the
+  first ``init_fraction`` of the samples (the usual practice: a rough batch
+  estimate, then the filter refines it online);
+* :math:`P_0 = \operatorname{diag}(r_q, 100\,r_q/dt^2, (p0_{rel}|\theta_0| + p0_{abs})^2)`.
+
+Tuning: measurement variance ``r_q`` (rad², default 1e-10: encoder-grade);
+process noise on :math:`\dot q` from the torque noise,
+:math:`Q_{\dot q} = dt^2 M^{-1}\Sigma_\tau M^{-T}` with :math:`\Sigma_\tau` the
+per-joint torque variances of ``data.Sigma`` (``tau_var`` if Sigma is None),
+plus ``q_floor`` on every state; the parameters are constant (``q_theta = 0``)
+unless a random walk is requested.
+
+Coulomb friction uses :math:`\tanh(\dot q/\epsilon)` with ``sign_eps`` so that
+finite-difference Jacobians stay meaningful at velocity reversals.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from plugins.errors import ConvergenceError, InputError
+from plugins.estimator import Estimator
+
+from ._weighted_lstsq import weighted_lstsq
+
+
+class ExtendedKalmanFilter(Estimator):
+    """EKF parameter estimator (filterpy) with state ``(q, dq, theta)``; see the module docstring.
+
+    Parameters
+    ----------
+    theta0 : array_like or None
+        Initial parameters; None = OLS on the first ``init_fraction`` of the samples.
+    init_fraction : float, default 0.1
+    p0_rel, p0_abs : float, default 1.0, 1e-3
+        Initial parameter std = ``p0_rel * |theta0| + p0_abs``.
+    r_q : float, default 1e-10
+        Position measurement variance (rad²).
+    measure_velocity : bool, default False
+        Also measure ``dq`` (variance ``r_dq``) when ``data.dq`` is present.
+    r_dq : float, default 1e-6
+    tau_var : float or array_like, default 1e-4
+        Torque noise variances per joint when ``data.Sigma`` is None.
+    q_floor : float, default 1e-14
+        Process-noise floor on every state (keeps P positive).
+    q_theta : float, default 0.0
+        Parameter random-walk variance per step (0 = constant parameters).
+    sign_eps : float, default 1e-3
+        Smoothing of sign(dq) in Coulomb columns (rad/s).
+    keep_history : bool, default True
+        Store ``theta_history_`` and ``std_history_`` (M, N).
+    """
+
+    name = "ekf"
+    needs_time_series = True
+    # Sampled torques jump at velocity reversals (Coulomb friction) and are only
+    # linearly interpolated inside an RK4 step, so noise-free data still leave a
+    # bias of about 1 % on the friction terms at 100 Hz; the posterior std is ~0.5 %.
+    recovery_rtol = 2e-2
+    _defaults = {"theta0": None, "init_fraction": 0.1, "p0_rel": 1.0, "p0_abs": 1e-3, "r_q": 1e-10,
+                 "measure_velocity": False, "r_dq": 1e-6, "tau_var": 1e-4, "q_floor": 1e-14,
+                 "q_theta": 0.0, "sign_eps": 1e-3, "keep_history": True}
+
+    # -- dynamics ----------------------------------------------------------------------
+    def _accel(self, model, q, dq, theta, tau):
+        """Forward dynamics for a batch: q, dq, tau (B, n), theta (B, N) -> ddq (B, n), M (B, n, n)."""
+        B, n = q.shape
+        qq = np.repeat(q, n + 1, axis=0)
+        dd = np.repeat(dq, n + 1, axis=0)
+        acc = np.tile(np.vstack([np.zeros(n), np.eye(n)]), (B, 1))
+        Y = model.regressor(qq, dd, acc, sign_eps=self.sign_eps).reshape(B, n + 1, n, -1)
+        out = np.einsum("bkjp,bp->bkj", Y, theta)
+        h = out[:, 0, :]
+        M = np.transpose(out[:, 1:, :] - h[:, None, :], (0, 2, 1))  # column i = M e_i
+        try:
+            ddq = np.linalg.solve(M, (tau - h)[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            raise ConvergenceError(
+                "ekf: the inertia matrix M(q; theta) became singular; the parameter estimate diverged. "
+                "Give a better theta0, a smaller p0_rel, or a larger r_q"
+            ) from None
+        return ddq, M
+
+    def _step(self, model, X, tau0, tau1, dt, n):
+        """One RK4 step for a batch of states X (B, 2n+N)."""
+        th = X[:, 2 * n:]
+
+        def f(Z, tau):
+            ddq, _ = self._accel(model, Z[:, :n], Z[:, n:2 * n], th, tau)
+            return np.hstack([Z[:, n:2 * n], ddq])
+
+        Z = X[:, :2 * n]
+        tm = 0.5 * (tau0 + tau1)
+        k1 = f(Z, tau0)
+        k2 = f(Z + 0.5 * dt * k1, tm)
+        k3 = f(Z + 0.5 * dt * k2, tm)
+        k4 = f(Z + dt * k3, tau1)
+        Zn = Z + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return np.hstack([Zn, th])
+
+    # -- fit -----------------------------------------------------------------------------
+    def _fit(self, data) -> None:
+        from filterpy.kalman import ExtendedKalmanFilter as _EKF
+
+        model, n, N = data.model, data.n_dof, data.n_params
+        t, q, tau = data.t, data.q, data.tau_samples
+        M_s = t.size
+        if M_s < 3:
+            raise InputError(f"ekf: needs at least 3 samples, got {M_s}")
+        if not 0 < float(self.init_fraction) <= 1:
+            raise InputError(f"ekf: init_fraction must be in (0, 1], got {self.init_fraction!r}")
+        if self.theta0 is None:
+            k = max(int(np.ceil(self.init_fraction * data.n_samples)), int(np.ceil(3 * N / n)))
+            theta0, _ = weighted_lstsq(data.W[: k * n], data.tau[: k * n], None, data.param_names, "ekf (initial OLS)")
+        else:
+            theta0 = np.asarray(self.theta0, dtype=float)
+            if theta0.shape != (N,):
+                raise InputError(f"ekf: expected theta0 of shape ({N},), got {theta0.shape}")
+        if data.Sigma is not None:
+            S = data.Sigma
+            tau_var = (S if S.ndim == 1 else np.diag(S))[:n]
+        else:
+            tau_var = np.broadcast_to(np.asarray(self.tau_var, dtype=float), (n,))
+        dts = np.diff(t)
+        dt_nom = float(np.median(dts))
+        dq0 = data.dq[0] if data.dq is not None else (q[1] - q[0]) / dts[0]
+        use_dq = bool(self.measure_velocity) and data.dq is not None
+        nz = 2 * n if use_dq else n
+        nx = 2 * n + N
+
+        ekf = _EKF(dim_x=nx, dim_z=nz)
+        ekf.x = np.concatenate([q[0], dq0, theta0])[:, None]
+        p_std = float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)
+        ekf.P = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, 100 * self.r_q / dt_nom**2), p_std**2]))
+        ekf.R = np.diag(np.concatenate([np.full(n, self.r_q)] + ([np.full(n, self.r_dq)] if use_dq else [])))
+        H = np.zeros((nz, nx))
+        H[:nz, :nz] = np.eye(nz)
+
+        def hjac(_x):
+            return H
+
+        def hx(x):
+            return H @ x
+
+        hist = np.empty((M_s, N)) if self.keep_history else None
+        shist = np.empty((M_s, N)) if self.keep_history else None
+        if hist is not None:
+            hist[0], shist[0] = theta0, p_std
+        start = time.perf_counter()
+        eye = np.eye(nx)
+        for k in range(1, M_s):
+            dt = dts[k - 1]
+            x = ekf.x[:, 0]
+            h = 1e-6 * (1.0 + np.abs(x))
+            X = np.vstack([x, x + np.diag(h)])
+            Xn = self._step(model, X, np.tile(tau[k - 1], (nx + 1, 1)), np.tile(tau[k], (nx + 1, 1)), dt, n)
+            if not np.all(np.isfinite(Xn)):
+                raise ConvergenceError(f"ekf: the state became non-finite at sample {k}; tune theta0 / p0_rel / r_q")
+            ekf.F = ((Xn[1:] - Xn[0]) / h[:, None]).T
+            _, Mq = self._accel(model, x[None, :n], x[None, n:2 * n], x[None, 2 * n:], tau[k][None])
+            Minv = np.linalg.inv(Mq[0])
+            Q = self.q_floor * eye
+            Q[n:2 * n, n:2 * n] += dt**2 * (Minv * tau_var) @ Minv.T
+            if self.q_theta:
+                Q[2 * n:, 2 * n:] += float(self.q_theta) * np.eye(N)
+            ekf.Q = Q
+            # filterpy's predict() propagates x linearly; set the nonlinear RK4 result instead.
+            ekf.predict_x = lambda u=0, _x=Xn[0]: setattr(ekf, "x", _x[:, None].copy())
+            ekf.predict()
+            z = np.concatenate([q[k], data.dq[k]]) if use_dq else q[k]
+            ekf.update(z[:, None], hjac, hx)
+            if hist is not None:
+                hist[k] = ekf.x[2 * n:, 0]
+                shist[k] = np.sqrt(np.clip(np.diag(ekf.P)[2 * n:], 0, None))
+        self.run_time_ = time.perf_counter() - start
+        self.theta0_ = theta0
+        if hist is not None:
+            self.theta_history_, self.std_history_ = hist, shist
+        self.state_ = ekf.x[:2 * n, 0].copy()
+        self._finish(data, ekf.x[2 * n:, 0].copy(), ekf.P[2 * n:, 2 * n:].copy())
