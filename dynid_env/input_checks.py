@@ -42,12 +42,12 @@ def check_finite(arr: np.ndarray, name: str, columns: Sequence[str] | None = Non
     if arr.ndim == 0:
         raise NonFiniteError(f"{name} is {arr.item()!r}; expected a finite number")
     if arr.ndim == 1:
-        raise NonFiniteError(f"{name}[{bad[0]}] is {arr[bad[0]]!r}; expected finite values (first bad row {bad[0]})")
+        raise NonFiniteError(f"{name}[{bad[0]}] is {float(arr[bad[0]].real)!r}; expected finite values (first bad row {bad[0]})")
     row, col = int(bad[0]), int(bad[1])
     col_name = columns[col] if columns is not None and col < len(columns) else f"column {col}"
     n_bad = int((~finite).any(axis=tuple(range(1, arr.ndim))).sum())
     raise NonFiniteError(
-        f"{name} has non-finite value {arr[tuple(bad)]!r} in {col_name} at row {row} "
+        f"{name} has non-finite value {float(arr[tuple(bad)].real)!r} in {col_name} at row {row} "
         f"({n_bad} bad row(s) in all); remove or interpolate those samples first"
     )
 

@@ -1,0 +1,88 @@
+"""The regressor checked against an independent engine: PyBullet's inverse dynamics."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from conftest import pybullet_inverse_dynamics
+from dynid_env.base_parameters import random_states
+from dynid_env.robots import load_robot
+from dynid_env.urdf import InertiaWarning
+
+
+def _rigid_body_theta(model):
+    theta = model.theta.copy()
+    theta[model._col("FV")] = 0.0  # PyBullet's inverse dynamics has no friction
+    theta[model._col("FC")] = 0.0
+    return theta
+
+
+@pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "franka_panda"])
+def test_regressor_times_theta_equals_pybullet(bullet, name):
+    model = load_robot(name)
+    rng = np.random.default_rng(0)
+    q, dq, ddq = random_states(model, 40, rng)
+    dq *= 2.0
+    ours = model.regressor(q, dq, ddq) @ _rigid_body_theta(model)
+    ref = pybullet_inverse_dynamics(bullet, model, q, dq, ddq)
+    rel = np.abs(ours - ref).max() / np.abs(ref).max()
+    assert rel <= 1e-8, rel
+
+
+def test_xarm_matches_pybullet_once_its_bad_inertias_are_zeroed_like_pybullet(bullet):
+    # Two of xarm6's inertia tensors break the triangle inequality; PyBullet sets
+    # them to zero on load, we keep them and warn.  Zeroing them in our model too
+    # must give PyBullet's torques exactly.
+    with pytest.warns(InertiaWarning) as record:
+        model = load_robot("xarm6")
+    assert ["link2" in str(w.message) for w in record] == [True, False]
+    bad = [j for j in model.joints if not j.body.is_physically_consistent()]
+    assert [j.link_name for j in bad] == ["link2", "link3"]
+    for j in bad:
+        j.body.inertia_com[:] = 0.0
+    model = model.with_theta(model._nominal_theta())
+    rng = np.random.default_rng(1)
+    q, dq, ddq = random_states(model, 30, rng)
+    ours = model.regressor(q, dq, ddq) @ _rigid_body_theta(model)
+    ref = pybullet_inverse_dynamics(bullet, model, q, dq, ddq)
+    assert np.abs(ours - ref).max() / np.abs(ref).max() <= 1e-8
+
+
+def test_friction_columns():
+    model = load_robot("planar2")
+    q = np.zeros((3, 2))
+    dq = np.array([[1.5, -2.0], [0.0, 0.0], [-0.5, 3.0]])
+    tau_friction = model.inverse_dynamics(q, dq, np.zeros((3, 2))) - model.inverse_dynamics(q, np.zeros((3, 2)), np.zeros((3, 2)))
+    # gravity at q = 0 is zero; only friction and velocity-product terms remain: check joint 1 analytically
+    fv, fc = model.friction_viscous, model.friction_coulomb
+    expected_friction = fv * dq + fc * np.sign(dq)
+    Y = model.regressor(q, dq, np.zeros((3, 2)))
+    cols = np.r_[model._col("FV"), model._col("FC")]
+    np.testing.assert_allclose(Y[:, :, cols] @ model.theta[cols], expected_friction)
+    assert tau_friction.shape == (3, 2)
+
+
+def test_prismatic_joint_against_pybullet(bullet, tmp_path):
+    urdf = tmp_path / "rp.urdf"
+    urdf.write_text("""<robot name="rp">
+      <link name="base"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1" rpy="0.3 0 0"/><axis xyz="0 1 0"/>
+        <limit lower="-3" upper="3" velocity="5" effort="50"/></joint>
+      <link name="l1"><inertial><origin xyz="0.1 0.02 0" rpy="0.1 0.2 0.3"/><mass value="2"/>
+        <inertia ixx="0.02" iyy="0.03" izz="0.04" ixy="0.001" ixz="0" iyz="0.002"/></inertial></link>
+      <joint name="j2" type="prismatic"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0" rpy="0 0.4 0"/><axis xyz="1 0 0"/>
+        <limit lower="-0.5" upper="0.5" velocity="1" effort="100"/></joint>
+      <link name="l2"><inertial><origin xyz="0.05 0 0.01"/><mass value="0.7"/>
+        <inertia ixx="0.003" iyy="0.004" izz="0.005" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <joint name="j3" type="continuous"><parent link="l2"/><child link="l3"/><origin xyz="0.1 0 0"/><axis xyz="0 0 1"/></joint>
+      <link name="l3"><inertial><origin xyz="0.05 0 0"/><mass value="0.3"/>
+        <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+    </robot>""")
+    model = load_robot(urdf)
+    assert [j.kind for j in model.joints] == ["revolute", "prismatic", "revolute"]
+    rng = np.random.default_rng(3)
+    q, dq, ddq = random_states(model, 25, rng)
+    ours = model.regressor(q, dq, ddq) @ _rigid_body_theta(model)
+    ref = pybullet_inverse_dynamics(bullet, model, q, dq, ddq)
+    assert np.abs(ours - ref).max() / np.abs(ref).max() <= 1e-8
