@@ -99,4 +99,13 @@ class PluginLoadError(PluginError):
     """A plugin failed to import or to register (chained to the original error)."""
 
 
+# -- network bridge (dynid_env.network) ------------------------------------------------
+class ProtocolError(BackendError):
+    """A peer sent a malformed, unexpected or out-of-order wire-protocol message."""
+
+
+class BackendTimeoutError(BackendError, TimeoutError):
+    """A backend waited longer than its timeout (lost packets, dead controller)."""
+
+
 __all__ = [name for name, obj in dict(globals()).items() if isinstance(obj, type) and issubclass(obj, Exception)]
