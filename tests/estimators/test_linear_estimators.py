@@ -1,0 +1,96 @@
+"""OLS / WLS against closed forms and the paper's equations 8 and 11."""
+
+import numpy as np
+import pytest
+
+from estimators.ordinary_least_squares import OrdinaryLeastSquares
+from estimators.weighted_least_squares import WeightedLeastSquares
+from plugins.errors import InputError, NonFiniteError, NotFittedError, RankDeficientError, ShapeError, UnknownOptionError
+from plugins.estimator import IdentificationData
+
+from estimator_helpers import P_TRUE, PAPER_SIGMA2, make_data
+
+
+def test_wls_equals_equation_8_and_11(paper_model):
+    d = make_data(paper_model, seed=1)
+    est = WeightedLeastSquares().fit(d)
+    Si = 1.0 / d.Sigma
+    F = d.W
+    info = F.T @ (F * Si[:, None])
+    p_ml = np.linalg.solve(info, F.T @ (Si * d.tau))
+    np.testing.assert_allclose(est.theta_, p_ml, rtol=1e-9)
+    np.testing.assert_allclose(est.cov_, np.linalg.inv(info), rtol=1e-8)
+    np.testing.assert_allclose(est.rel_std_, 100 * np.sqrt(np.diag(np.linalg.inv(info))) / np.abs(p_ml), rtol=1e-8)
+    np.testing.assert_allclose(est.residuals_, d.tau - F @ p_ml, atol=1e-9)
+
+
+def test_wls_with_full_sigma_matches_diagonal(paper_model):
+    d = make_data(paper_model, seed=2, n_samples=300)
+    full = IdentificationData(W=d.W, tau=d.tau, Sigma=np.diag(d.Sigma), n_dof=2)
+    a = WeightedLeastSquares().fit(d)
+    b = WeightedLeastSquares().fit(full)
+    np.testing.assert_allclose(a.theta_, b.theta_, rtol=1e-9)
+    np.testing.assert_allclose(a.cov_, b.cov_, rtol=1e-8)
+
+
+def test_feasible_wls_recovers_per_joint_variances(paper_model):
+    d = make_data(paper_model, seed=3, with_sigma=False)
+    est = WeightedLeastSquares().fit(d)
+    # 2000 samples: the variance estimate has relative std sqrt(2/2000) ~ 3 %.
+    np.testing.assert_allclose(est.sigma2_, PAPER_SIGMA2, rtol=0.12)
+    assert np.all(np.abs(est.theta_ - P_TRUE) < 4 * est.std_)
+
+
+def test_ols_equals_lstsq_and_sandwich_covariance(paper_model):
+    d = make_data(paper_model, seed=4)
+    est = OrdinaryLeastSquares().fit(d)
+    ref = np.linalg.lstsq(d.W, d.tau, rcond=None)[0]
+    np.testing.assert_allclose(est.theta_, ref, rtol=1e-9)
+    A = np.linalg.pinv(d.W)
+    np.testing.assert_allclose(est.cov_, A @ (A.T * d.Sigma[:, None]), rtol=1e-7)
+    # Gauss-Markov: OLS variance >= WLS variance for every parameter.
+    wls = WeightedLeastSquares().fit(d)
+    assert np.all(np.diag(est.cov_) >= np.diag(wls.cov_) * (1 - 1e-9))
+
+
+def test_ols_without_sigma_uses_residual_variance(paper_model):
+    d = make_data(paper_model, seed=5, with_sigma=False, sigma2=np.array([0.5, 0.5]))
+    est = OrdinaryLeastSquares().fit(d)
+    r = d.tau - d.W @ est.theta_
+    s2 = r @ r / (d.n_rows - 9)
+    np.testing.assert_allclose(est.cov_, s2 * np.linalg.inv(d.W.T @ d.W), rtol=1e-7)
+
+
+def test_predict_before_fit_and_unknown_kwarg():
+    with pytest.raises(NotFittedError, match="not fitted"):
+        WeightedLeastSquares().predict(np.zeros((4, 2)))
+    with pytest.raises(UnknownOptionError, match="n_iter"):
+        WeightedLeastSquares(n_itr=2)
+
+
+def test_rank_deficient_names_the_direction(paper_model):
+    d = make_data(paper_model, seed=6, n_samples=200)
+    W = np.hstack([d.W, d.W[:, [3]] * 2.0])  # an extra column = 2 x p4
+    bad = IdentificationData(W=W, tau=d.tau, Sigma=d.Sigma, n_dof=2, param_names=d.param_names + ("dup",))
+    with pytest.raises(RankDeficientError, match=r"rank 9 < 10.*p4.*dup|rank 9 < 10.*dup.*p4"):
+        WeightedLeastSquares().fit(bad)
+
+
+def test_fewer_rows_than_parameters():
+    rng = np.random.default_rng(0)
+    d = IdentificationData(W=rng.normal(size=(4, 9)), tau=rng.normal(size=4), n_dof=2)
+    with pytest.raises(InputError, match="4 equation rows for 9 parameters"):
+        OrdinaryLeastSquares().fit(d)
+
+
+def test_nan_and_bad_sigma_are_clear():
+    W = np.ones((10, 2))
+    W[3, 1] = np.nan
+    with pytest.raises(NonFiniteError, match="row 3, column 1"):
+        IdentificationData(W=W, tau=np.zeros(10))
+    with pytest.raises(InputError, match="positive variances"):
+        IdentificationData(W=np.ones((10, 2)), tau=np.zeros(10), Sigma=np.r_[np.ones(9), -1.0])
+    with pytest.raises(InputError, match="positive definite"):
+        IdentificationData(W=np.ones((2, 1)), tau=np.zeros(2), Sigma=np.array([[1.0, 2.0], [2.0, 1.0]]))
+    with pytest.raises(ShapeError, match=r"np.tile"):
+        IdentificationData(W=np.ones((10, 2)), tau=np.zeros(10), Sigma=np.ones(5), n_dof=2)
