@@ -1,22 +1,27 @@
 r"""Vectorised Newton--Euler regressor of a serial chain.
 
-For M samples at once, with no Python loop over samples.  The forward pass
-computes, in the base frame, each link frame's rotation ``R_i``, origin
-``o_i``, angular velocity ``w_i``, angular acceleration ``dw_i`` and the
-acceleration ``a_i`` of its origin, gravity entering as a base acceleration
-``-g``.  The wrench that link i needs, about its origin and in its own frame,
-is linear in its ten inertial parameters ``phi_i``:
+For M samples at once, with no Python loop over samples.  Arrays are kept
+"structure of arrays" -- the sample axis last, ``(3, M)`` vectors and
+``(3, 3, M)`` rotations -- so that every numpy operation runs over long
+contiguous rows; that layout was about 2x faster than ``(M, 3)`` batches with
+``matmul`` here.
+
+Forward pass, in the base frame: each link frame's rotation ``R_i``, origin
+``o_i``, joint axis ``z_i``, angular velocity ``w_i``, angular acceleration
+``dw_i`` and the acceleration ``a_i`` of its origin, gravity entering as a
+base acceleration ``-g``.  The wrench link i needs, about its origin and in
+its own frame, is linear in its ten inertial parameters ``phi_i``:
 
 .. math::
 
     f_i &= m a + \dot\omega \times mc + \omega \times (\omega \times mc) \\
     n_i &= I_o \dot\omega + \omega \times I_o \omega + mc \times a
 
-Joint j (revolute, world axis ``z_j``) carries the wrenches of every link
-``i >= j``; its torque is ``z_j . (R_i n_i + (o_i - o_j) x R_i f_i)``.  Using
-``z . (d x F) = F . (z x d)`` each block ``Y[:, j, cols(i)]`` is two dot
-products with vectors expressed in frame i, so the cost is O(n^2 M) small
-array operations.
+(``A_i`` below, 6 x 10).  Joint j (revolute) carries the wrenches of every
+link ``i >= j``; its torque is ``z_j . (R_i n_i + (o_i - o_j) x R_i f_i)``
+``= zl . n_i + ul . f_i`` with ``zl = R_i^T z_j`` and
+``ul = R_i^T (z_j x (o_i - o_j))`` (a prismatic joint: ``R_i^T z_j . f_i``).
+So each block ``Y[:, j, cols(i)]`` is a 6-vector times ``A_i``.
 
 Only ``sin``, ``cos``, ``tanh`` and products are used, so the function is
 complex-step safe (``sign_eps > 0``).
@@ -28,94 +33,140 @@ import numpy as np
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (M, 3) arrays (complex-safe, faster than np.cross here)."""
+    """Cross product of (3, M) vectors (complex-safe)."""
     out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
     return out
 
 
-def _sym(w: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Coefficients of ``w . (I v)`` in (XX, XY, XZ, YY, YZ, ZZ); shape (M, 6)."""
-    w0, w1, w2 = w[:, 0], w[:, 1], w[:, 2]
-    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
-    return np.stack([w0 * v0, w0 * v1 + w1 * v0, w0 * v2 + w2 * v0, w1 * v1, w1 * v2 + w2 * v1, w2 * v2], axis=1)
+def _cross_stacked(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of (k, 3, M) stacks of vectors."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
-def _to_frame(R: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``R^T v`` row-wise for R (M, 3, 3), v (M, 3)."""
-    return np.einsum("mji,mj->mi", R, v)
+def _rot_t(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R^T v`` per sample: R (3, 3, M), v (..., 3, M) -> (..., 3, M)."""
+    return R[0] * v[..., 0:1, :] + R[1] * v[..., 1:2, :] + R[2] * v[..., 2:3, :]
+
+
+def _matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A @ B`` per sample for (3, 3, M) stacks."""
+    return A[:, 0, None] * B[0] + A[:, 1, None] * B[1] + A[:, 2, None] * B[2]
+
+
+def _matvec(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``A @ v`` per sample: A (3, 3, M), v (3,) constant -> (3, M)."""
+    return A[:, 0] * v[0] + A[:, 1] * v[1] + A[:, 2] * v[2]
 
 
 def kinematics(model, q, dq, ddq):
-    """Forward pass; returns per-joint lists of R (M,3,3), o, z, w, dw, a (M,3), all in the base frame."""
-    m = q.shape[0]
+    """Forward pass.  Returns stacked arrays over joints (sample axis last):
+    R (n, 3, 3, M), o, z, w, dw, a (n, 3, M), all in the base frame."""
+    n, m = model.n_dof, q.shape[0]
     dtype = np.result_type(q, dq, ddq, float)
-    R_p = np.broadcast_to(np.eye(3), (m, 3, 3))
-    o_p = np.zeros((m, 3), dtype=dtype)
-    w_p = np.zeros((m, 3), dtype=dtype)
-    dw_p = np.zeros((m, 3), dtype=dtype)
-    a_p = np.broadcast_to(-model.gravity.astype(dtype), (m, 3)).copy()
-    Rs, os_, zs, ws, dws, as_ = [], [], [], [], [], []
-    for j in range(model.n_dof):
-        R_fixed = R_p @ model._R0[j]  # joint frame at q = 0
-        z = R_fixed @ model._axis[j]
-        r = np.einsum("mij,j->mi", R_p, model._p0[j])
-        qj, dqj, ddqj = q[:, j], dq[:, j], ddq[:, j]
+    qT, dqT, ddqT = q.T, dq.T, ddq.T
+    Rs = np.empty((n, 3, 3, m), dtype)
+    out = {k: np.empty((n, 3, m), dtype) for k in ("o", "z", "w", "dw", "a")}
+    o_p = np.zeros((3, m), dtype)
+    w_p = np.zeros((3, m), dtype)
+    dw_p = np.zeros((3, m), dtype)
+    a_p = np.broadcast_to((-model.gravity)[:, None], (3, m)).astype(dtype)
+    R_p = None
+    for j in range(n):
+        qj, dqj, ddqj = qT[j], dqT[j], ddqT[j]
         if model._prismatic[j]:
-            R = np.broadcast_to(R_fixed, (m, 3, 3)) if R_fixed.ndim == 2 else R_fixed
-            r = r + z * qj[:, None]
-            w = w_p
-            dw = dw_p
-            a = a_p + _cross(dw_p, r) + _cross(w_p, _cross(w_p, r)) + 2 * _cross(w_p, z * dqj[:, None]) + z * ddqj[:, None]
+            X = np.broadcast_to(model._R0[j][:, :, None], (3, 3, m))
+        else:  # joint rotation in the parent frame: R0 Rot(axis, q) by Rodrigues
+            X = model._R0[j][:, :, None] + np.sin(qj) * model._R0K[j][:, :, None] + (1 - np.cos(qj)) * model._R0K2[j][:, :, None]
+        axis0 = model._R0[j] @ model._axis[j]
+        if R_p is None:  # the base frame is the identity
+            R = X
+            z = np.broadcast_to(axis0[:, None], (3, m))
+            r = np.broadcast_to(model._p0[j][:, None], (3, m))
         else:
-            s, c = np.sin(qj)[:, None, None], np.cos(qj)[:, None, None]
-            R = R_p @ (model._R0[j] + s * model._R0K[j] + (1 - c) * model._R0K2[j])
-            w = w_p + z * dqj[:, None]
-            dw = dw_p + z * ddqj[:, None] + _cross(w_p, z) * dqj[:, None]
+            R = _matmul(R_p, X)
+            z = _matvec(R_p, axis0)
+            r = _matvec(R_p, model._p0[j])
+        if model._prismatic[j]:
+            r = r + z * qj
+            w, dw = w_p, dw_p
+            a = a_p + _cross(dw_p, r) + _cross(w_p, _cross(w_p, r)) + 2 * _cross(w_p, z * dqj) + z * ddqj
+        else:
+            w = w_p + z * dqj
+            dw = dw_p + z * ddqj + _cross(w_p, z) * dqj
             a = a_p + _cross(dw_p, r) + _cross(w_p, _cross(w_p, r))
         o = o_p + r
-        Rs.append(R), os_.append(o), zs.append(z), ws.append(w), dws.append(dw), as_.append(a)
-        R_p, o_p, w_p, dw_p, a_p = R, o, w, dw, a
-    return Rs, os_, zs, ws, dws, as_
+        Rs[j] = R
+        for key, val in (("o", o), ("z", z), ("w", w), ("dw", dw), ("a", a)):
+            out[key][j] = val
+        R_p, o_p, w_p, dw_p, a_p = Rs[j], o, w, dw, a
+    return Rs, out["o"], out["z"], out["w"], out["dw"], out["a"]
+
+
+def _link_wrench_regressor(wl, dwl, al) -> np.ndarray:
+    """``A`` (6, 10, M): rows (n, f) of a link's wrench about its origin in its
+    own frame, columns XX XY XZ YY YZ ZZ MX MY MZ M."""
+    w0, w1, w2 = wl
+    d0, d1, d2 = dwl
+    a0, a1, a2 = al
+    A = np.zeros((6, 10, wl.shape[-1]), dtype=np.result_type(wl, dwl, al))
+    # I dw + w x (I w): the inertia columns of the moment rows
+    A[0, 0], A[0, 1], A[0, 2] = d0, d1 - w0 * w2, d2 + w0 * w1
+    A[0, 3], A[0, 4], A[0, 5] = -w1 * w2, w1 * w1 - w2 * w2, w1 * w2
+    A[1, 0], A[1, 1], A[1, 2] = w0 * w2, d0 + w1 * w2, w2 * w2 - w0 * w0
+    A[1, 3], A[1, 4], A[1, 5] = d1, d2 - w0 * w1, -w0 * w2
+    A[2, 0], A[2, 1], A[2, 2] = -w0 * w1, w0 * w0 - w1 * w1, d0 - w1 * w2
+    A[2, 3], A[2, 4], A[2, 5] = w0 * w1, d1 + w0 * w2, d2
+    # mc x a = -S(a) mc
+    A[0, 7], A[0, 8] = a2, -a1
+    A[1, 6], A[1, 8] = -a2, a0
+    A[2, 6], A[2, 7] = a1, -a0
+    # force rows: (S(dw) + S(w)^2) mc + m a
+    A[3, 6], A[3, 7], A[3, 8] = -(w1 * w1 + w2 * w2), w0 * w1 - d2, w0 * w2 + d1
+    A[4, 6], A[4, 7], A[4, 8] = w0 * w1 + d2, -(w0 * w0 + w2 * w2), w1 * w2 - d0
+    A[5, 6], A[5, 7], A[5, 8] = w0 * w2 - d1, w1 * w2 + d0, -(w0 * w0 + w1 * w1)
+    A[3, 9], A[4, 9], A[5, 9] = a0, a1, a2
+    return A
 
 
 def standard_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
     """Y of shape (M, n_dof, n_params); see :meth:`dynid_env.model.RobotModel.regressor`."""
-    n = model.n_dof
-    m = q.shape[0]
-    npj = model.n_per_joint
-    Rs, os_, zs, ws, dws, as_ = kinematics(model, q, dq, ddq)
-    dtype = np.result_type(q, dq, ddq, float)
-    Y = np.zeros((m, n, n * npj), dtype=dtype)
+    n, m, npj = model.n_dof, q.shape[0], model.n_per_joint
+    Rs, O, Z, Wv, DW, Av = kinematics(model, q, dq, ddq)
+    dtype = Rs.dtype
+    Yt = np.zeros((n, n * npj, m), dtype)  # sample axis last while filling
+    prismatic = model._prismatic
     for i in range(n):
         R = Rs[i]
-        w, dw, a = _to_frame(R, ws[i]), _to_frame(R, dws[i]), _to_frame(R, as_[i])
+        lw = _rot_t(R, np.stack([Wv[i], DW[i], Av[i]]))
+        A = _link_wrench_regressor(lw[0], lw[1], lw[2])
+        # the Pluecker vectors of joints 1..i, in frame i about o_i
+        Sl = np.empty((i + 1, 6, m), dtype)
+        zl = _rot_t(R, Z[: i + 1])
+        ul = _rot_t(R, _cross_stacked(Z[: i + 1], O[i][None] - O[: i + 1]))
+        Sl[:, :3] = zl
+        Sl[:, 3:] = ul
+        if prismatic[: i + 1].any():
+            Sl[prismatic[: i + 1], :3] = 0.0
+            Sl[prismatic[: i + 1], 3:] = zl[prismatic[: i + 1]]
         k = i * npj
-        for j in range(i + 1):
-            zj = zs[j]
-            if model._prismatic[j]:
-                u = _to_frame(R, zj)  # only the force acts on a prismatic joint
-                Y[:, j, k + 6:k + 9] = _cross(u, dw) + _cross(_cross(u, w), w)
-                Y[:, j, k + 9] = np.einsum("mk,mk->m", u, a)
-                continue
-            zl = _to_frame(R, zj)
-            ul = _to_frame(R, _cross(zj, os_[i] - os_[j]))
-            # moment part: zl . (I dw + w x I w) = sym(zl, dw) + sym(zl x w, w); zl . (mc x a) = -(zl x a) . mc
-            Y[:, j, k:k + 6] = _sym(zl, dw) + _sym(_cross(zl, w), w)
-            # force part: ul . (dw x mc + w x (w x mc)) = (ul x dw + (ul x w) x w) . mc; ul . (m a)
-            Y[:, j, k + 6:k + 9] = _cross(ul, dw) + _cross(_cross(ul, w), w) - _cross(zl, a)
-            Y[:, j, k + 9] = np.einsum("mk,mk->m", ul, a)
-    # joint-space terms: friction and actuator
-    for j in range(n):
+        # A is block sparse: moment rows feed columns 0-8, force rows columns 6-9
+        Yt[: i + 1, k:k + 9] = np.einsum("jkm,kcm->jcm", Sl[:, :3], A[:3, :9])
+        Yt[: i + 1, k + 6:k + 10] += np.einsum("jkm,kcm->jcm", Sl[:, 3:], A[3:, 6:])
+    for j in range(n):  # joint-space terms: friction and actuator
         k = j * npj
-        Y[:, j, k + 10] = dq[:, j]
-        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
+        Yt[j, k + 10] = dq[:, j]
+        Yt[j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
         extra = k + 12
         if model.rotor_inertia:
-            Y[:, j, extra] = ddq[:, j]
+            Yt[j, extra] = ddq[:, j]
             extra += 1
         if model.coulomb_offset:
-            Y[:, j, extra] = 1.0
-    return Y
+            Yt[j, extra] = 1.0
+    return np.ascontiguousarray(Yt.transpose(2, 0, 1))
