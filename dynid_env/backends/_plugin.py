@@ -1,0 +1,13 @@
+"""Entry point ``dynid:backends``: registers the built-in backends through the public hook."""
+
+from plugins.hookspecs import hookimpl
+
+
+@hookimpl
+def dynid_add_backends():
+    """The built-in backends: ``pybullet``, ``fake`` and ``replay``."""
+    from .fake_backend import FakeBackend
+    from .pybullet_backend import PyBulletBackend
+    from .replay_backend import ReplayBackend
+
+    return [PyBulletBackend, FakeBackend, ReplayBackend]

@@ -1,0 +1,374 @@
+r"""The ``"pybullet"`` backend: a simulated torque-sensed arm.
+
+Physics
+-------
+The arm (any fixed-base URDF, ``planar2`` by default) is loaded with
+``URDF_USE_INERTIA_FROM_FILE`` into a private :class:`pybullet_utils.bullet_client.BulletClient`
+(so several backends coexist in one process).  PyBullet's default velocity
+motors are disabled (``VELOCITY_CONTROL`` with ``force=0``) and every link and
+joint damping is zeroed, so the only dissipation is the friction we add.  At
+every physics step (default 1 kHz) the link receives
+
+.. math::
+
+    \tau_{link} = \operatorname{sat}(\tau_{cmd}) - \bigl(F_v\,\dot q + F_c \tanh(\dot q / \varepsilon)\bigr)
+
+with :math:`F_v, F_c` the model's ``FV``/``FC`` parameters.  The Coulomb term
+is smoothed by ``tanh`` (``coulomb_eps`` :math:`\varepsilon`, default
+0.003 rad/s) because PyBullet integrates explicitly: a discontinuous
+:math:`\operatorname{sgn}` would chatter at zero velocity.  The smoothing is
+stiction-free (the arm never sticks).  The identification model uses
+:math:`\operatorname{sgn}`; the two differ only while
+:math:`|\dot q| \lesssim 3\varepsilon`, which costs well under 1e-3 of the
+torque range in RMS on a designed trajectory (tested).
+For the explicit friction to stay stable, ``physics_dt * F_c / (eps * I_min)``
+must stay below 2, where ``I_min`` is the smallest joint-space inertia.
+Torques beyond the URDF effort limits are saturated before being applied.
+URDF joint position limits act as PyBullet hard stops.
+
+Sensors
+-------
+* **Torque.**  The sensor sits at the joint output, between the actuator and
+  the joint bearing: it reads the saturated commanded torque, i.e. exactly the
+  torque that the identification model :math:`\tau = Y(q,\dot q,\ddot q)\,\theta`
+  (friction included) predicts along the motion; plus seeded Gaussian noise
+  (``torque_noise_std``, N*m, per joint) and a constant ``torque_bias``.
+  Over a control step with several physics steps the reading is the mean.
+* **Position.**  An incremental encoder on the motor: ``encoder_counts`` counts
+  per motor revolution behind a reduction ``gear_ratio`` give a joint
+  resolution of :math:`2\pi / (\text{counts} \cdot \text{ratio})` rad; the
+  reading is rounded to it, then ``position_noise_std`` (rad) Gaussian noise
+  is added.  ``encoder_counts="model"`` (default) takes the robot's
+  ``metadata["encoder_counts_per_rev"]`` if it has one (planar2: 4096 x 80).
+* **Velocity.**  ``velocity="simulator"`` (default) reports PyBullet's joint
+  velocity, ``"encoder"`` the backward difference of the encoder reading,
+  ``"none"`` no velocity (``state.dq is None``).
+
+Ground truth (``state.truth``)
+------------------------------
+``q``, ``dq``: noise-free state at ``state.t``; ``ddq``: mean acceleration
+over the step just taken, :math:`(\dot q_{k+1} - \dot q_k)/\Delta t` (belongs,
+like ``tau_measured``, to the state the step started from); ``tau_joint``:
+the noise-free sensor torque; ``tau_friction``: the mean friction torque the
+simulator applied over the step.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from plugins.backend import Backend, BackendState, Status
+
+from ..errors import BackendError, InputError, ShapeError
+from ..input_checks import reject_unknown
+
+_VELOCITY_SOURCES = ("simulator", "encoder", "none")
+# Status flags built once: constructing an IntFlag per step costs about a microsecond.
+_STATUS = {v: Status(v) for v in range(8)}
+
+
+def _per_joint(value, n: int, name: str, *, nonnegative: bool = True) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ShapeError(f"expected {name} as a scalar or of shape ({n},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or (nonnegative and np.any(arr < 0)):
+        raise InputError(f"{name} must be finite{' and >= 0' if nonnegative else ''}, got {arr.tolist()}")
+    return arr
+
+
+def resolve_model(model=None, urdf=None, tip_link=None):
+    """The robot model a backend simulates: ``model`` if given, else ``load_robot(urdf or "planar2")``."""
+    if model is not None:
+        if urdf is not None:
+            raise InputError("give either model= or urdf=, not both")
+        return model
+    from ..robots import load_robot
+
+    return load_robot("planar2" if urdf is None else urdf, tip_link=tip_link)
+
+
+class PyBulletBackend(Backend):
+    """Simulated torque-sensed arm in PyBullet (see the module docstring for the physics and sensors).
+
+    Parameters (keyword-only)
+    -------------------------
+    model : RobotModel, optional
+        The arm to simulate (its URDF, friction, limits, gear ratio).  Default:
+        ``load_robot(urdf)`` or ``load_robot("planar2")``.
+    urdf, tip_link : str, optional
+        A URDF path or built-in robot name, used when ``model`` is not given.
+    gui : bool
+        Open PyBullet's GUI instead of DIRECT (only one GUI per process).
+    physics_dt, control_dt : float
+        Physics and control periods in s (defaults 1e-3 and 1e-3);
+        ``control_dt`` must be a whole multiple of ``physics_dt``.
+    torque_noise_std, torque_bias : float or array of shape (n_dof,)
+        Torque-sensor noise standard deviation and constant bias (N*m).
+    encoder_counts : int, "model" or None
+        Motor-encoder counts per revolution; ``None`` disables quantisation.
+    gear_ratio : float or array (n_dof,), optional
+        Overrides ``model.gear_ratio`` (1 if the model has none).
+    position_noise_std : float or array (n_dof,)
+        Encoder noise (rad), added after quantisation.
+    velocity : {"simulator", "encoder", "none"}
+        Source of ``state.dq``.
+    coulomb_eps : float
+        Velocity scale (rad/s) of the ``tanh`` Coulomb friction.
+    seed : int, optional
+        Seed of the sensor-noise generator (``reset(seed=...)`` re-seeds it).
+    """
+
+    name = "pybullet"
+
+    _OPTIONS = ("model", "urdf", "tip_link", "gui", "physics_dt", "control_dt", "torque_noise_std",
+                "torque_bias", "encoder_counts", "gear_ratio", "position_noise_std", "velocity",
+                "coulomb_eps", "seed")
+
+    def __init__(self, **options) -> None:
+        reject_unknown(options, "PyBulletBackend", self._OPTIONS)
+        import pybullet as p
+        from pybullet_utils import bullet_client
+
+        self._client = None
+        self.model = model = resolve_model(options.get("model"), options.get("urdf"), options.get("tip_link"))
+        n = self._n = model.n_dof
+        self._physics_dt = float(options.get("physics_dt", 1e-3))
+        self._control_dt = float(options.get("control_dt", 1e-3))
+        if not (self._physics_dt > 0 and self._control_dt > 0):
+            raise InputError(f"physics_dt and control_dt must be > 0, got {self._physics_dt}, {self._control_dt}")
+        ratio = self._control_dt / self._physics_dt
+        self._n_sub = int(round(ratio))
+        if self._n_sub < 1 or abs(ratio - self._n_sub) > 1e-9 * ratio:
+            raise InputError(f"control_dt={self._control_dt} must be a whole multiple of physics_dt={self._physics_dt}")
+        self.gui = bool(options.get("gui", False))
+        self.torque_noise_std = _per_joint(options.get("torque_noise_std", 0.0), n, "torque_noise_std")
+        self.torque_bias = _per_joint(options.get("torque_bias", 0.0), n, "torque_bias", nonnegative=False)
+        self.position_noise_std = _per_joint(options.get("position_noise_std", 0.0), n, "position_noise_std")
+        self.velocity_source = options.get("velocity", "simulator")
+        if self.velocity_source not in _VELOCITY_SOURCES:
+            raise InputError(f"velocity must be one of {_VELOCITY_SOURCES}, got {self.velocity_source!r}")
+        self.coulomb_eps = float(options.get("coulomb_eps", 3e-3))
+        if not self.coulomb_eps > 0:
+            raise InputError(f"coulomb_eps must be > 0 rad/s, got {self.coulomb_eps}")
+        gear = options.get("gear_ratio")
+        if gear is None:
+            gear = model.gear_ratio if getattr(model, "gear_ratio", None) is not None else 1.0
+        self.gear_ratio = _per_joint(gear, n, "gear_ratio")
+        counts = options.get("encoder_counts", "model")
+        if counts == "model":
+            counts = (getattr(model, "metadata", None) or {}).get("encoder_counts_per_rev")
+        if counts is not None and not (float(counts) > 0):
+            raise InputError(f"encoder_counts must be > 0 counts per revolution or None, got {counts!r}")
+        self.encoder_counts = None if counts is None else float(counts)
+        self._resolution = None if counts is None else 2.0 * np.pi / (self.encoder_counts * self.gear_ratio)
+        self._effort = np.asarray(model.limits.effort, dtype=float).copy()
+        self._lower = np.asarray(model.limits.lower, dtype=float)
+        self._upper = np.asarray(model.limits.upper, dtype=float)
+        self._vmax = np.asarray(model.limits.velocity, dtype=float)
+        self._fv = np.asarray(model.friction_viscous, dtype=float).copy()
+        self._fc = np.asarray(model.friction_coulomb, dtype=float).copy()
+        self._seed = options.get("seed")
+        self._rng = np.random.default_rng(self._seed)
+        self._noisy_tau = bool(np.any(self.torque_noise_std > 0))
+        self._noisy_q = bool(np.any(self.position_noise_std > 0))
+        self._has_bias = bool(np.any(self.torque_bias != 0))
+        # list copies for the per-step hot path (see step())
+        self._effort_l = self._effort.tolist()
+        self._lower_l, self._upper_l, self._vmax_l = self._lower.tolist(), self._upper.tolist(), self._vmax.tolist()
+        self._fv_l, self._fc_l = self._fv.tolist(), self._fc.tolist()
+        self._resolution_l = None if self._resolution is None else self._resolution.tolist()
+
+        self._client = bullet_client.BulletClient(connection_mode=p.GUI if self.gui else p.DIRECT)
+        self._cid = cid = self._client._client
+        try:
+            self._body = self._client.loadURDF(model.urdf_path, useFixedBase=True,
+                                               flags=p.URDF_USE_INERTIA_FROM_FILE)
+        except p.error as exc:
+            self.close()
+            raise BackendError(f"PyBullet could not load {model.urdf_path!r}: {exc}") from exc
+        self._setup_joints(p)
+        g = np.asarray(getattr(model, "gravity", (0.0, 0.0, -9.81)), dtype=float)
+        self._client.setGravity(*g.tolist())
+        self._client.setTimeStep(self._physics_dt)
+        # Bound calls with the client id baked in: BulletClient.__getattr__ builds a
+        # new functools.partial on every attribute access, which costs ~1 us a call.
+        self._set_torques = functools.partial(p.setJointMotorControlArray, self._body, self._idx,
+                                              p.TORQUE_CONTROL, physicsClientId=cid)
+        self._step_sim = functools.partial(p.stepSimulation, physicsClientId=cid)
+        self._get_states = functools.partial(p.getJointStates, self._body, self._idx, physicsClientId=cid)
+        self._reset_joint = functools.partial(p.resetJointState, self._body, physicsClientId=cid)
+        self._q_l = [0.0] * n
+        self._dq_l = [0.0] * n
+        self._q_meas_prev = None
+        self._t_steps = None  # None until reset
+
+    # -- set-up ---------------------------------------------------------------------
+    def _setup_joints(self, p) -> None:
+        c, body = self._client, self._body
+        by_name = {}
+        for j in range(c.getNumJoints(body)):
+            info = c.getJointInfo(body, j)
+            by_name[info[1].decode()] = (j, info[2])
+        missing = [name for name in self.model.joint_names if name not in by_name]
+        if missing:
+            self.close()
+            raise BackendError(f"joints {missing} of the model are not in PyBullet's view of {self.model.urdf_path!r} "
+                               f"(it has {sorted(by_name)})")
+        self._idx = [by_name[name][0] for name in self.model.joint_names]
+        for link in [-1] + list(range(c.getNumJoints(body))):
+            c.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        movable = [j for j, kind in by_name.values() if kind in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
+        self._locked = [j for j in movable if j not in self._idx]
+        # Joints off the model's chain are locked at 0, as the model treats them
+        # (merged rigidly); a stiff position motor is the closest PyBullet offers.
+        for j in self._locked:
+            c.resetJointState(body, j, 0.0, 0.0)
+            c.setJointMotorControl2(body, j, p.POSITION_CONTROL, targetPosition=0.0, force=1e6)
+        c.setJointMotorControlArray(body, self._idx, p.VELOCITY_CONTROL, forces=[0.0] * self._n)
+
+    # -- Backend interface ---------------------------------------------------------------
+    @property
+    def n_dof(self) -> int:
+        return self._n
+
+    @property
+    def control_dt(self) -> float:
+        return self._control_dt
+
+    @property
+    def physics_dt(self) -> float:
+        return self._physics_dt
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Torque saturation limits (N*m), shape (n_dof,)."""
+        return self._effort.copy()
+
+    def reset(self, q0, dq0=None, *, seed=None) -> BackendState:
+        if self._client is None:
+            raise BackendError("the PyBullet backend is closed; make a new one")
+        q0 = self._vector(q0, "q0")
+        dq0 = np.zeros(self._n) if dq0 is None else self._vector(dq0, "dq0")
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        for j, qj, dqj in zip(self._idx, q0.tolist(), dq0.tolist()):
+            self._reset_joint(j, qj, dqj)
+        self._read()
+        self._t_steps = 0
+        self._q_meas_prev = None
+        q_meas = self._measure_q()
+        return BackendState(0.0, q_meas, self._measure_dq(q_meas), np.zeros(self._n), _STATUS[self._limit_status()],
+                            {"q": np.array(self._q_l), "dq": np.array(self._dq_l)})
+
+    def step(self, tau) -> BackendState:
+        # The hot path works on Python floats: for a handful of joints, list
+        # arithmetic is several times faster than numpy ufuncs on tiny arrays
+        # (env.step() must stay within a small factor of a raw PyBullet loop).
+        if self._t_steps is None:
+            raise BackendError("step() called before reset(); call reset(q0) first")
+        tau = self._floats(tau, "tau")
+        effort = self._effort_l
+        sat = [e if x > e else (-e if x < -e else x) for x, e in zip(tau, effort)]
+        status = 1 if sat != tau else 0  # Status.TORQUE_SATURATED
+        fv, fc, eps = self._fv_l, self._fc_l, self.coulomb_eps
+        tanh = math.tanh
+        dq_start = self._dq_l
+        f_sum = [0.0] * self._n
+        for _ in range(self._n_sub):
+            f = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, self._dq_l)]
+            self._set_torques(forces=[s - x for s, x in zip(sat, f)])
+            self._step_sim()
+            self._read()
+            f_sum = [x + y for x, y in zip(f_sum, f)]
+        self._t_steps += 1
+        n, n_sub, inv_dt = self._n, self._n_sub, 1.0 / self._control_dt
+        # one allocation for all the per-step vectors, then views (cheaper than six np.array calls)
+        q_l, dq_l = self._q_l, self._dq_l
+        buf = np.array(sat + sat + q_l + dq_l + [(b - a) * inv_dt for a, b in zip(dq_start, dq_l)]
+                       + [x / n_sub for x in f_sum] + q_l)
+        tau_meas = buf[:n]
+        if self._has_bias:
+            tau_meas += self.torque_bias
+        if self._noisy_tau:
+            tau_meas += self.torque_noise_std * self._rng.standard_normal(n)
+        q_meas = buf[6 * n:]
+        if self._resolution is not None:
+            q_meas = np.round(q_meas / self._resolution) * self._resolution
+        if self._noisy_q:
+            q_meas += self.position_noise_std * self._rng.standard_normal(n)
+        truth = {"q": buf[2 * n:3 * n], "dq": buf[3 * n:4 * n], "ddq": buf[4 * n:5 * n],
+                 "tau_joint": buf[n:2 * n], "tau_friction": buf[5 * n:]}
+        return BackendState(self._t_steps * self._control_dt, q_meas, self._measure_dq(q_meas), tau_meas,
+                            _STATUS[status | self._limit_status()], truth)
+
+    def close(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            try:
+                client.disconnect()
+            except Exception:  # already disconnected (e.g. the GUI window was closed)
+                pass
+
+    def __del__(self) -> None:
+        self.close()
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _vector(self, x, name: str) -> np.ndarray:
+        return np.array(self._floats(x, name))
+
+    def _floats(self, x, name: str) -> list[float]:
+        try:
+            values = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"expected {name} as {self._n} numbers, got {x!r}") from exc
+        if len(values) != self._n or (values and isinstance(values[0], list)):
+            raise ShapeError(f"expected {name} of shape ({self._n},), got {np.shape(x)}")
+        if not math.isfinite(sum(values)):  # one check; NaN and inf propagate through the sum
+            for j, v in enumerate(values):
+                if not math.isfinite(v):
+                    raise InputError(f"{name} must be finite; joint {j + 1} is {v!r}")
+        return values
+
+    def _read(self) -> None:
+        states = self._get_states()
+        self._q_l = [s[0] for s in states]
+        self._dq_l = [s[1] for s in states]
+
+    def _measure_q(self) -> np.ndarray:
+        if self._resolution_l is not None:
+            q = np.array([round(v / r) * r for v, r in zip(self._q_l, self._resolution_l)])
+        else:
+            q = np.array(self._q_l)
+        if self._noisy_q:
+            q += self.position_noise_std * self._rng.standard_normal(self._n)
+        return q
+
+    def _measure_dq(self, q_meas):
+        if self.velocity_source == "simulator":
+            return np.array(self._dq_l)
+        if self.velocity_source == "none":
+            return None
+        prev, self._q_meas_prev = self._q_meas_prev, q_meas
+        return np.zeros(self._n) if prev is None else (q_meas - prev) / self._control_dt
+
+    def _limit_status(self) -> int:
+        status = 0
+        for q, lo, hi in zip(self._q_l, self._lower_l, self._upper_l):
+            if q <= lo or q >= hi:
+                status |= 2  # Status.POSITION_LIMIT
+                break
+        for v, vmax in zip(self._dq_l, self._vmax_l):
+            if abs(v) > vmax:
+                status |= 4  # Status.VELOCITY_LIMIT
+                break
+        return status
+
+    def __repr__(self) -> str:
+        return (f"<PyBulletBackend {self.model.name!r} n_dof={self._n} physics_dt={self._physics_dt:g} "
+                f"control_dt={self._control_dt:g} {'GUI' if self.gui else 'DIRECT'}>")
+
