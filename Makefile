@@ -16,7 +16,7 @@ $(STAMP): $(PY) pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	OMP_NUM_THREADS=1 $(VENV)/bin/dynid demo
+	OMP_NUM_THREADS=1 $(VENV)/bin/dynid model planar2 --check
 
 test: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m pytest -q

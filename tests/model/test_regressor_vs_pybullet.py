@@ -5,17 +5,10 @@ import warnings
 import numpy as np
 import pytest
 
-from conftest import pybullet_inverse_dynamics
 from dynid_env.base_parameters import random_states
+from dynid_env.pybullet_reference import compare_with_pybullet, pybullet_inverse_dynamics, rigid_body_theta
 from dynid_env.robots import load_robot
 from dynid_env.urdf import InertiaWarning
-
-
-def _rigid_body_theta(model):
-    theta = model.theta.copy()
-    theta[model._col("FV")] = 0.0  # PyBullet's inverse dynamics has no friction
-    theta[model._col("FC")] = 0.0
-    return theta
 
 
 @pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "franka_panda"])
@@ -24,8 +17,8 @@ def test_regressor_times_theta_equals_pybullet(bullet, name):
     rng = np.random.default_rng(0)
     q, dq, ddq = random_states(model, 40, rng)
     dq *= 2.0
-    ours = model.regressor(q, dq, ddq) @ _rigid_body_theta(model)
-    ref = pybullet_inverse_dynamics(bullet, model, q, dq, ddq)
+    ours = model.regressor(q, dq, ddq) @ rigid_body_theta(model)
+    ref = pybullet_inverse_dynamics(model, q, dq, ddq, client=bullet)
     rel = np.abs(ours - ref).max() / np.abs(ref).max()
     assert rel <= 1e-8, rel
 
@@ -44,9 +37,14 @@ def test_xarm_matches_pybullet_once_its_bad_inertias_are_zeroed_like_pybullet(bu
     model = model.with_theta(model._nominal_theta())
     rng = np.random.default_rng(1)
     q, dq, ddq = random_states(model, 30, rng)
-    ours = model.regressor(q, dq, ddq) @ _rigid_body_theta(model)
-    ref = pybullet_inverse_dynamics(bullet, model, q, dq, ddq)
+    ours = model.regressor(q, dq, ddq) @ rigid_body_theta(model)
+    ref = pybullet_inverse_dynamics(model, q, dq, ddq, client=bullet)
     assert np.abs(ours - ref).max() / np.abs(ref).max() <= 1e-8
+
+
+def test_compare_with_pybullet_reports_agreement():
+    report = compare_with_pybullet(load_robot("planar2"), n_samples=20)
+    assert report["relative_error"] < 1e-12 and report["max_abs_torque"] > 1.0
 
 
 def test_friction_columns():
@@ -83,6 +81,6 @@ def test_prismatic_joint_against_pybullet(bullet, tmp_path):
     assert [j.kind for j in model.joints] == ["revolute", "prismatic", "revolute"]
     rng = np.random.default_rng(3)
     q, dq, ddq = random_states(model, 25, rng)
-    ours = model.regressor(q, dq, ddq) @ _rigid_body_theta(model)
-    ref = pybullet_inverse_dynamics(bullet, model, q, dq, ddq)
+    ours = model.regressor(q, dq, ddq) @ rigid_body_theta(model)
+    ref = pybullet_inverse_dynamics(model, q, dq, ddq, client=bullet)
     assert np.abs(ours - ref).max() / np.abs(ref).max() <= 1e-8

@@ -1,0 +1,61 @@
+"""``dynid model``: show a robot's parameters, base parameters and a check against PyBullet."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "model",
+        help="show a robot model: joints, limits, standard and base parameters",
+        description="Load a robot (built-in name or URDF path) and print its joints and limits, its standard "
+                    "parameters (order and nominal values), its numerical base parameters with their definitions, "
+                    "and optionally a check of the regressor against PyBullet's inverse dynamics.",
+    )
+    p.add_argument("robot", nargs="?", default="planar2", help="built-in name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path [planar2]")
+    p.add_argument("--tip-link", help="last link of the chain, for branching URDFs (other branches are locked)")
+    p.add_argument("--check", action="store_true", help="compare Y(q, dq, ddq) @ theta with pybullet.calculateInverseDynamics on random states")
+    p.add_argument("--samples", type=int, default=200, help="random states for --check and the base parameters [200]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random states [0]")
+    p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..base_parameters import compute_base_parameters
+    from ..robots import load_robot
+
+    model = load_robot(args.robot, tip_link=args.tip_link)
+    base = compute_base_parameters(model, seed=args.seed)
+    report = None
+    if args.check:
+        from ..pybullet_reference import compare_with_pybullet
+
+        report = compare_with_pybullet(model, n_samples=args.samples, seed=args.seed)
+    if args.json:
+        print(json.dumps({
+            "robot": model.name, "n_dof": model.n_dof, "joints": model.joint_names, "limits": model.limits.to_dict(),
+            "standard_parameters": dict(zip(model.param_names, model.theta.tolist())),
+            "base_parameters": [{"name": n, "definition": e.split(" = ", 1)[1], "value": float(v)}
+                                for n, e, v in zip(base.param_names, base.expressions, base.true_params)],
+            "pybullet_check": report,
+        }, indent=2))
+        return 0
+    print(model.summary())
+    print(f"\nstandard parameters ({model.n_params}; per joint: {' '.join(model.per_joint_names)}):")
+    for j in range(model.n_dof):
+        chunk = model.per_joint_names
+        vals = model.theta[j * len(chunk):(j + 1) * len(chunk)]
+        print("  " + "  ".join(f"{n}{j + 1}={v:.5g}" for n, v in zip(chunk, vals)))
+    print(f"\nbase parameters ({base.n_params}, QR rank tolerance {base.rank_tolerance:g}):")
+    for expr, val in zip(base.expressions, base.true_params):
+        print(f"  {expr:<60s} = {val:.6g}")
+    if base.unidentifiable:
+        print(f"  no effect on the torques: {', '.join(base.unidentifiable)}")
+    if report:
+        print(f"\nregressor vs PyBullet inverse dynamics on {report['n_samples']} random states: "
+              f"max |error| = {report['max_abs_error']:.2e} N·m (relative {report['relative_error']:.2e}, "
+              f"max |tau| = {report['max_abs_torque']:.3g} N·m)")
+    return 0
