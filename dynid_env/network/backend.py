@@ -243,7 +243,7 @@ class NetworkBackend(Backend):
             raise ShapeError(f"expected {name} of shape ({self._n},), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             bad = int(np.flatnonzero(~np.isfinite(arr))[0])
-            raise InputError(f"{name} must be finite; joint {bad + 1} is {arr[bad]!r}")
+            raise InputError(f"{name} must be finite; joint {bad + 1} is {float(arr[bad])}")
         return arr
 
     def _command(self, cmd: P.Command) -> BackendState:
