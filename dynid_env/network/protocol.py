@@ -54,7 +54,11 @@ import time
 import zlib
 from dataclasses import dataclass, field
 
-from plugins.errors import ProtocolError
+try:
+    from plugins.errors import ProtocolError
+except ImportError:  # pragma: no cover - this file copied alone to a controller PC (see docs/real-robot.md)
+    class ProtocolError(ValueError):
+        """A malformed or inconsistent datagram."""
 
 MAGIC = b"DYID"
 VERSION = 1

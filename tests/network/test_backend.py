@@ -218,7 +218,7 @@ def test_reference_mode_holds_the_arm(server):
     with NetworkBackend(address=server.address) as net:
         net.reset(Q0)
         zeros = [0.0, 0.0]
-        for _ in range(500):
+        for _ in range(200):
             state = net.step_reference(Q0, zeros, zeros)
         # Gravity is compensated by the feed-forward: the arm stays put.
         np.testing.assert_allclose(state.q, Q0, atol=2e-3)

@@ -1,0 +1,69 @@
+"""docs/examples/real_robot_shim.py: the controller-side shim of docs/real-robot.md works with NetworkBackend."""
+
+from __future__ import annotations
+
+import math
+import runpy
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from dynid_env.errors import BackendError
+from dynid_env.network import protocol as P
+from dynid_env.network.backend import NetworkBackend
+from plugins.backend import Status
+from plugins.checks_backend import check_backend
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "examples" / "real_robot_shim.py"
+
+
+@pytest.fixture
+def shim():
+    ns = runpy.run_path(str(EXAMPLE), run_name="real_robot_shim")
+    server = ns["Shim"](ns["RobotIO"](), "127.0.0.1", 0, watchdog_s=0.3)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield server
+    server.running = False
+    thread.join(2.0)
+
+
+def test_shim_passes_the_backend_conformance_checks(shim):
+    check_backend(lambda: NetworkBackend(address=shim.address))
+
+
+def test_shim_pendulum_follows_the_closed_form(shim):
+    # Small oscillation under a constant torque: q(t) = tau/(m g l) * (1 - cos(w t)), w = sqrt(mgl / I).
+    tau, mgl, inertia = 0.02, 0.5, 0.05
+    with NetworkBackend(address=shim.address) as net:
+        assert (net.n_dof, net.control_dt, net.robot) == (1, 0.001, "demo-pendulum")
+        net.reset([0.0])
+        for _ in range(1000):
+            state = net.step([tau])
+    expected = tau / mgl * (1.0 - math.cos(math.sqrt(mgl / inertia) * state.t))
+    assert state.t == pytest.approx(1.0)
+    assert state.q[0] == pytest.approx(expected, rel=2e-3)
+
+
+def test_shim_clips_and_flags_saturation(shim):
+    with NetworkBackend(address=shim.address) as net:
+        net.reset([0.0])
+        state = net.step([100.0])
+        assert state.status & Status.TORQUE_SATURATED and state.tau_measured[0] == 5.0
+
+
+def test_shim_refuses_garbage_and_disables(shim):
+    with NetworkBackend(address=shim.address) as net:
+        net.reset([0.0])
+        raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        raw.settimeout(1.0)
+        raw.sendto(b"not a dynid datagram at all, no", shim.address)
+        reply = P.decode(raw.recvfrom(4096)[0])
+        raw.close()
+        assert reply.type is P.MsgType.ERROR and reply.body.code == P.ErrorCode.MALFORMED
+        time.sleep(0.1)
+        with pytest.raises(BackendError, match="NOT_ENABLED"):
+            net.step([0.0])
