@@ -338,3 +338,42 @@ class RobotServer:
                                         model.theta)[0].tolist()
         return [ff[j] + self._kp[j] * (cmd.q[j] - q[j]) + self._kd[j] * (cmd.dq[j] - dq[j])
                 for j in range(len(q))]
+
+
+def main(argv=None) -> int:
+    """``python -m dynid_env.network.server``: serve the PyBullet arm on 127.0.0.1 until interrupted.
+
+    Prints one line ``listening on HOST:PORT`` (flushed) so scripts can read the port.
+    """
+    import argparse
+    import json
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m dynid_env.network.server",
+                                     description="Loopback robot controller: the PyBullet arm behind the dynid "
+                                                 "wire protocol (see docs/real-robot.md).")
+    parser.add_argument("--port", type=int, default=5555, help="UDP port on 127.0.0.1 (0: any free port)")
+    parser.add_argument("--robot", default="planar2", help="built-in robot name or URDF path")
+    parser.add_argument("--watchdog", type=float, default=1.0, help="seconds of silence before drives disable")
+    parser.add_argument("--backend-options", default="{}",
+                        help='JSON object of PyBulletBackend options, e.g. \'{"torque_noise_std": [2.25, 0.22]}\'')
+    args = parser.parse_args(argv)
+    try:
+        options = json.loads(args.backend_options)
+        with RobotServer(port=args.port, watchdog_s=args.watchdog, urdf=args.robot, **options) as server:
+            host, port = server.address
+            print(f"listening on {host}:{port}", flush=True)
+            while server.running:
+                server._thread.join(0.5)
+    except KeyboardInterrupt:
+        return 130
+    except (InputError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0 if server.crash is None else 1
+
+
+if __name__ == "__main__":  # pragma: no cover - exercised by a subprocess test
+    import sys
+
+    sys.exit(main())

@@ -332,3 +332,37 @@ def test_silent_controller_times_out_in_time(fake_controller, one_joint_state):
         assert time.monotonic() - t0 < 1.0
     commands = [m for m in ctrl.received if m.type is P.MsgType.COMMAND]
     assert len(commands) == 4 and len({m.seq for m in commands}) == 1  # 3 re-sends of the same seq
+
+
+def test_server_process_killed_mid_trajectory(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "dynid_env.network.server", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        line = ""
+        deadline = time.monotonic() + 30
+        while not line.startswith("listening on") and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if proc.poll() is not None:
+                break
+        assert line.startswith("listening on 127.0.0.1:"), line
+        port = int(line.rsplit(":", 1)[1])
+        net = NetworkBackend(address=("127.0.0.1", port), timeout=0.2)
+        net.reset(Q0)
+        for k in range(50):
+            net.step(torques(k))
+        proc.kill()
+        proc.wait(5)
+        t0 = time.monotonic()
+        with pytest.raises(BackendError, match="not started, or it died|no reply"):
+            for k in range(50, 60):
+                net.step(torques(k))
+        assert time.monotonic() - t0 < 1.5
+        net.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+        proc.stdout.close()
