@@ -54,6 +54,7 @@ class Planar2PaperModel:
     g : gravity acceleration used in ``p4``/``p5``, m/s².
     link1_length : distance L1 between joint 1 and joint 2, m (for
         :meth:`from_standard`; 0.30 for the built-in planar2).
+    limits : :class:`~dynid_env.model.JointLimits` of the arm, or None.
     """
 
     n_dof = 2
@@ -61,9 +62,10 @@ class Planar2PaperModel:
     n_params = 9
     expressions = list(PARAM_EXPRESSIONS)
 
-    def __init__(self, *, g: float = 9.81, link1_length: float = 0.30) -> None:
+    def __init__(self, *, g: float = 9.81, link1_length: float = 0.30, limits=None) -> None:
         self.g = float(g)
         self.link1_length = float(link1_length)
+        self.limits = limits  # JointLimits of the arm (set by for_robot), used by trajectory design
 
     def regressor(self, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
         """``Y`` of shape (M, 2, 9); ``sign_eps > 0`` smooths sgn(dq) as tanh(dq/sign_eps)."""
@@ -134,7 +136,8 @@ class Planar2PaperModel:
         """The paper model matching a 2-joint :class:`RobotModel` (its L1 and gravity)."""
         if model.n_dof != 2:
             raise InputError(f"the paper's model is for 2-joint arms, got {model.n_dof} joints")
-        return cls(g=float(np.linalg.norm(model.gravity)), link1_length=float(np.linalg.norm(model.joints[1].origin_p[:2])))
+        return cls(g=float(np.linalg.norm(model.gravity)), link1_length=float(np.linalg.norm(model.joints[1].origin_p[:2])),
+                   limits=model.limits)
 
     @property
     def true_params(self) -> np.ndarray:
