@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import functools
 import math
+from operator import le as _le, lt as _lt
 
 import numpy as np
 
@@ -181,7 +182,8 @@ class PyBulletBackend(Backend):
         self._effort_l = self._effort.tolist()
         self._lower_l, self._upper_l, self._vmax_l = self._lower.tolist(), self._upper.tolist(), self._vmax.tolist()
         self._fv_l, self._fc_l = self._fv.tolist(), self._fc.tolist()
-        self._resolution_l = None if self._resolution is None else self._resolution.tolist()
+        if self._resolution is not None:
+            self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
 
         self._client = bullet_client.BulletClient(connection_mode=p.GUI if self.gui else p.DIRECT)
         self._cid = cid = self._client._client
@@ -261,9 +263,11 @@ class PyBulletBackend(Backend):
         self._read()
         self._t_steps = 0
         self._q_meas_prev = None
-        q_meas = self._measure_q()
-        return BackendState(0.0, q_meas, self._measure_dq(q_meas), np.zeros(self._n), _STATUS[self._limit_status()],
-                            {"q": np.array(self._q_l), "dq": np.array(self._dq_l)})
+        zeros = [0.0] * self._n
+        state = self._state(zeros, zeros, self._dq_l, zeros, 0)
+        state.truth = {"q": state.truth["q"], "dq": state.truth["dq"]}
+        state.tau_measured = np.zeros(self._n)  # nothing applied yet: no sensor noise either
+        return state
 
     def step(self, tau) -> BackendState:
         # The hot path works on Python floats: for a handful of joints, list
@@ -278,33 +282,49 @@ class PyBulletBackend(Backend):
         fv, fc, eps = self._fv_l, self._fc_l, self.coulomb_eps
         tanh = math.tanh
         dq_start = self._dq_l
-        f_sum = [0.0] * self._n
-        for _ in range(self._n_sub):
-            f = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, self._dq_l)]
-            self._set_torques(forces=[s - x for s, x in zip(sat, f)])
+        if self._n_sub == 1:
+            f_mean = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, dq_start)]
+            self._set_torques(forces=[s - x for s, x in zip(sat, f_mean)])
             self._step_sim()
             self._read()
-            f_sum = [x + y for x, y in zip(f_sum, f)]
+        else:
+            f_sum = [0.0] * self._n
+            for _ in range(self._n_sub):
+                f = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, self._dq_l)]
+                self._set_torques(forces=[s - x for s, x in zip(sat, f)])
+                self._step_sim()
+                self._read()
+                f_sum = [x + y for x, y in zip(f_sum, f)]
+            f_mean = [x / self._n_sub for x in f_sum]
         self._t_steps += 1
-        n, n_sub, inv_dt = self._n, self._n_sub, 1.0 / self._control_dt
-        # one allocation for all the per-step vectors, then views (cheaper than six np.array calls)
+        return self._state(sat, f_mean, dq_start, sat, status)
+
+    def _state(self, tau_joint, f_mean, dq_start, tau_sensor, status) -> BackendState:
+        """Sensor readings and truth from the current simulator state, in one numpy allocation."""
         q_l, dq_l = self._q_l, self._dq_l
-        buf = np.array(sat + sat + q_l + dq_l + [(b - a) * inv_dt for a, b in zip(dq_start, dq_l)]
-                       + [x / n_sub for x in f_sum] + q_l)
-        tau_meas = buf[:n]
+        inv_dt = 1.0 / self._control_dt
+        velocity = self.velocity_source
+        # one flat allocation, then slices: layout tau_measured | q_measured | dq_measured | tau_joint | q | dq | ddq | friction
+        n = self._n
+        if self._resolution is not None:
+            q_enc = [round(v * k) * r for v, k, r in zip(q_l, self._inv_resolution_l, self._resolution_l)]
+        else:
+            q_enc = q_l
+        buf = np.array(tau_sensor + q_enc + (dq_l if velocity == "simulator" else q_l) + tau_joint + q_l + dq_l
+                       + [(b - a) * inv_dt for a, b in zip(dq_start, dq_l)] + f_mean)
+        tau_meas, q_meas, dq_meas = buf[:n], buf[n:2 * n], buf[2 * n:3 * n]
         if self._has_bias:
             tau_meas += self.torque_bias
         if self._noisy_tau:
-            tau_meas += self.torque_noise_std * self._rng.standard_normal(n)
-        q_meas = buf[6 * n:]
-        if self._resolution is not None:
-            q_meas = np.round(q_meas / self._resolution) * self._resolution
+            tau_meas += self.torque_noise_std * self._rng.standard_normal(self._n)
         if self._noisy_q:
-            q_meas += self.position_noise_std * self._rng.standard_normal(n)
-        truth = {"q": buf[2 * n:3 * n], "dq": buf[3 * n:4 * n], "ddq": buf[4 * n:5 * n],
-                 "tau_joint": buf[n:2 * n], "tau_friction": buf[5 * n:]}
-        return BackendState(self._t_steps * self._control_dt, q_meas, self._measure_dq(q_meas), tau_meas,
-                            _STATUS[status | self._limit_status()], truth)
+            q_meas += self.position_noise_std * self._rng.standard_normal(self._n)
+        if velocity != "simulator":
+            dq_meas = self._measure_dq(q_meas)
+        return BackendState(self._t_steps * self._control_dt, q_meas, dq_meas, tau_meas,
+                            _STATUS[status | self._limit_status()],
+                            {"tau_joint": buf[3 * n:4 * n], "q": buf[4 * n:5 * n], "dq": buf[5 * n:6 * n],
+                             "ddq": buf[6 * n:7 * n], "tau_friction": buf[7 * n:]})
 
     def close(self) -> None:
         client, self._client = self._client, None
@@ -335,37 +355,21 @@ class PyBulletBackend(Backend):
         return values
 
     def _read(self) -> None:
-        states = self._get_states()
-        self._q_l = [s[0] for s in states]
-        self._dq_l = [s[1] for s in states]
-
-    def _measure_q(self) -> np.ndarray:
-        if self._resolution_l is not None:
-            q = np.array([round(v / r) * r for v, r in zip(self._q_l, self._resolution_l)])
-        else:
-            q = np.array(self._q_l)
-        if self._noisy_q:
-            q += self.position_noise_std * self._rng.standard_normal(self._n)
-        return q
+        q, dq, _, _ = zip(*self._get_states())
+        self._q_l, self._dq_l = list(q), list(dq)
 
     def _measure_dq(self, q_meas):
-        if self.velocity_source == "simulator":
-            return np.array(self._dq_l)
         if self.velocity_source == "none":
             return None
         prev, self._q_meas_prev = self._q_meas_prev, q_meas
         return np.zeros(self._n) if prev is None else (q_meas - prev) / self._control_dt
 
     def _limit_status(self) -> int:
-        status = 0
-        for q, lo, hi in zip(self._q_l, self._lower_l, self._upper_l):
-            if q <= lo or q >= hi:
-                status |= 2  # Status.POSITION_LIMIT
-                break
-        for v, vmax in zip(self._dq_l, self._vmax_l):
-            if abs(v) > vmax:
-                status |= 4  # Status.VELOCITY_LIMIT
-                break
+        q, dq = self._q_l, self._dq_l
+        # map() keeps the comparisons in C; this runs every control step
+        status = 0 if all(map(_lt, self._lower_l, q)) and all(map(_lt, q, self._upper_l)) else 2  # POSITION_LIMIT
+        if not all(map(_le, map(abs, dq), self._vmax_l)):
+            status |= 4  # Status.VELOCITY_LIMIT
         return status
 
     def __repr__(self) -> str:
