@@ -26,6 +26,7 @@ class FakeController:
 
     ``script(msg, reply)`` gets each decoded request and a ``reply(type, body, **header)``
     helper that encodes an answer with the right ack/echo; return value ignored.
+    ``send(raw_bytes, last_addr)`` sends anything at all to the client.
     """
 
     def __init__(self, script, n_dof: int = 1, control_dt: float = 0.01):
@@ -51,6 +52,7 @@ class FakeController:
                 continue
             msg = P.decode(data)
             self.received.append(msg)
+            self.last_addr = addr
 
             def reply(msg_type, body=None, *, seq=None, ack=None, n_dof=None):
                 self.seq += 1
