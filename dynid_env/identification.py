@@ -278,6 +278,9 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
     data = build_data(model, processed, s2_rows)
     cls = _estimator_class(estimator, host)
     options = dict(estimator_options or {})
+    # Estimators that take physical sign constraints get the model's unless told otherwise.
+    if "nonnegative" in getattr(cls, "_defaults", {}) and "nonnegative" not in options:
+        options["nonnegative"] = nonnegative_names(model)
     est = cls(**options).fit(data)
     extras = {}
     for attr in ("run_time_", "active_constraints_", "status_"):

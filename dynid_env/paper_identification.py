@@ -117,6 +117,15 @@ def simulate_recording(trajectory, *, periods: int, noise_std, seed: int, source
                      period_boundaries=np.arange(periods + 1) * m, metadata={"source": "model", "seed": seed})
 
 
+def _criteria_of(pm, trajectory, sigma2) -> dict:
+    from .design import evaluate_all_criteria
+
+    t = np.arange(int(round(trajectory.period * RATE))) / RATE
+    q, dq, ddq = trajectory.sample(t)
+    W = pm.regressor(q, dq, ddq).reshape(-1, pm.n_params)
+    return {k: float(v) for k, v in evaluate_all_criteria(W, np.tile(sigma2, t.size)).items()}
+
+
 def _write_table(out: Path, stem: str, header: list, rows: list, title: str, note: str = "") -> None:
     with open(out / f"{stem}.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -138,7 +147,8 @@ def _write_table(out: Path, stem: str, header: list, rows: list, title: str, not
 
 
 def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, source: str = "pybullet",
-                             periods: int | None = None, starts: int | None = None, progress=None) -> dict:
+                             periods: int | None = None, starts: int | None = None, trajectories: dict | None = None,
+                             progress=None) -> dict:
     """Reproduce Tables 4-6 and Figures 4, 7, 8 in ``out_dir`` (Markdown, CSV, PNG); return a summary dict.
 
     Parameters
@@ -151,6 +161,8 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
         Where the recordings come from (see :func:`simulate_recording`).
     periods, starts : int, optional
         Override the periods per experiment (the first is dropped) and the design starts.
+    trajectories : dict, optional
+        ``{"F1": FourierTrajectory, ...}`` to use instead of designing (e.g. saved designs).
     progress : callable(str), optional
         Called with a short message after each stage.
     """
@@ -192,12 +204,16 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
         # F1/F2 converge in few iterations; F3/F4's constraints need the full budget.
         # F3/F4 start from the F2 optimum, which meets their F2 target (the paper
         # takes omega2 from the F2 optimisation), so SLSQP starts feasible.
-        initial = trajs.get("F2") if label in ("F3", "F4") else None
-        d = design_trajectory(pm, crit, options=opts, Sigma=sigma2, starts=starts, seed=seed, initial=initial,
-                              maxiter=100 if quick and label in ("F1", "F2") else 300)
-        trajs[label] = d.trajectory
-        designs[label] = {k: float(v) for k, v in d.criteria.items()}
-        d.trajectory.save_json(out / f"trajectory_{label}.json")
+        if trajectories and label in trajectories:
+            trajs[label] = trajectories[label]
+            designs[label] = _criteria_of(pm, trajs[label], sigma2)
+        else:
+            initial = trajs.get("F2") if label in ("F3", "F4") else None
+            d = design_trajectory(pm, crit, options=opts, Sigma=sigma2, starts=starts, seed=seed, initial=initial,
+                                  maxiter=100 if quick and label in ("F1", "F2") else 300)
+            trajs[label] = d.trajectory
+            designs[label] = {k: float(v) for k, v in d.criteria.items()}
+        trajs[label].save_json(out / f"trajectory_{label}.json")
         recs[label] = simulate_recording(d.trajectory, periods=periods, noise_std=noise_std, seed=seed + i,
                                          source=source, paper_model=pm)
         results[label] = identify(recs[label], pm, settings, "wls", sigma2=sigma2)

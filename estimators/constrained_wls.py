@@ -70,6 +70,8 @@ class ConstrainedWLS(Estimator):
     ----------
     positive_friction, positive_mass : bool, default True
         Add ``>= 0`` for parameters named as friction coefficients / link masses.
+    nonnegative : sequence of str
+        Further parameters constrained ``>= 0`` (e.g. the paper set's ``p1, p3, p6..p9``).
     bounds : dict or None
         ``{param_name: (low, high)}``; ``None`` entries are unbounded.
     A, lb, ub : array_like or None
@@ -80,7 +82,7 @@ class ConstrainedWLS(Estimator):
 
     name = "cwls"
     recovery_rtol = 1e-6
-    _defaults = {"positive_friction": True, "positive_mass": True, "bounds": None,
+    _defaults = {"positive_friction": True, "positive_mass": True, "nonnegative": (), "bounds": None,
                  "A": None, "lb": None, "ub": None, "eps": 1e-10}
 
     def constraints(self, names):
@@ -101,6 +103,11 @@ class ConstrainedWLS(Estimator):
                 bound(i, 0.0, None, f"{nm} >= 0 (positive friction)")
             if self.positive_mass and _MASS.match(nm):
                 bound(i, 0.0, None, f"{nm} >= 0 (positive mass)")
+        for nm in self.nonnegative or ():
+            if nm not in names:
+                raise InputError(f"cwls: nonnegative names unknown parameter {nm!r} (parameters: {', '.join(names)})")
+            if not ((self.positive_friction and _FRICTION.match(nm)) or (self.positive_mass and _MASS.match(nm))):
+                bound(list(names).index(nm), 0.0, None, f"{nm} >= 0 (nonnegative)")
         for nm, lh in (self.bounds or {}).items():
             if nm not in names:
                 import difflib

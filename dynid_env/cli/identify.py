@@ -1,0 +1,109 @@
+"""``dynid identify``: recordings -> identified parameters (result JSON with covariance, relative std, processing)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def parse_options(items) -> dict:
+    """``["key=value", ...]`` -> dict; values are parsed as JSON when possible (numbers, lists, true/false)."""
+    from ..errors import InputError
+
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise InputError(f"expected --option KEY=VALUE, got {item!r}")
+        key, value = item.split("=", 1)
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def add_processing_arguments(p) -> None:
+    g = p.add_argument_group("processing")
+    g.add_argument("--period", type=float, help="excitation period T in s [from the recording's period boundaries]")
+    g.add_argument("--no-average", action="store_true", help="do not average the periods")
+    g.add_argument("--skip-periods", type=int, default=1, help="periods dropped at the start (transient) [1]")
+    g.add_argument("--cutoff", type=float, default=5.0, help="Butterworth cut-off in Hz; 0 disables the filter [5]")
+    g.add_argument("--order", type=int, default=2, help="Butterworth order [2]")
+    g.add_argument("--derivative", choices=("reference", "numerical", "fft"), default="reference",
+                   help="velocity/acceleration source [reference]")
+    g.add_argument("--savgol-window", type=int, help="Savitzky-Golay window for --derivative numerical")
+    g.add_argument("--decimate", type=int, default=1, help="keep every n-th sample after filtering [1]")
+
+
+def settings_from_args(args):
+    from ..processing import ProcessingSettings
+
+    average = not args.no_average
+    return ProcessingSettings(period=args.period, average=average, skip_periods=args.skip_periods if average else 0,
+                              filter_order=args.order, cutoff_hz=args.cutoff or None, derivative=args.derivative,
+                              savgol_window=args.savgol_window, decimate=args.decimate)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="identify base parameters from recordings (WLS/MLE, OLS, constrained WLS, RLS, EKF)",
+        description="Process one or more recordings (period averaging, zero-phase Butterworth, derivatives), "
+                    "stack the regressor and estimate the parameters with an estimator plugin. Writes a result "
+                    "JSON (estimates, covariance, relative std, processing settings) and torque plots.",
+    )
+    p.add_argument("recordings", nargs="+", help="recording files (.npz or .csv, see docs/data-format.md)")
+    p.add_argument("--robot", default="planar2", help="built-in robot name or URDF path [planar2]")
+    p.add_argument("--model", choices=("paper", "base", "standard"), default="paper",
+                   help="parameter set: the paper's 9 (planar2 only), numerical base parameters, standard [paper]")
+    p.add_argument("--estimator", default="wls", help="estimator plugin name (see `dynid plugins`) [wls]")
+    p.add_argument("--option", action="append", metavar="KEY=VALUE", help="estimator hyperparameter (repeatable)")
+    noise = p.add_mutually_exclusive_group()
+    noise.add_argument("--sigma2", type=float, nargs="+", metavar="S2",
+                       help="per-joint torque-noise variances of one raw sample (N^2 m^2), e.g. 5.0832 0.0499")
+    noise.add_argument("--noise-from", metavar="RECORDING",
+                       help="estimate the variances by an LS fit on this (random-trajectory) recording (paper 4.2)")
+    add_processing_arguments(p)
+    p.add_argument("-o", "--out", default="result.json", help="result JSON path [result.json]")
+    p.add_argument("--plots", metavar="DIR", help="write fit.png (and noise.png with --noise-from) here")
+    p.add_argument("--json", action="store_true", help="print the result JSON instead of a table")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..identification import identify, resolve_model
+    from ..model_validation import plot_torques, validate_model
+    from ..noise import characterise_noise, plot_noise
+    from ..processing import process_recording
+    from ..recording import Recording
+
+    model = resolve_model(args.robot, args.model)
+    settings = settings_from_args(args)
+    recs = [Recording.load(path) for path in args.recordings]
+    sigma2 = np.array(args.sigma2) if args.sigma2 else None
+    nc = None
+    if args.noise_from:
+        nc = characterise_noise(Recording.load(args.noise_from), model)
+        sigma2 = nc.sigma2
+    result = identify(recs, model, settings, args.estimator, sigma2=sigma2,
+                      estimator_options=parse_options(args.option))
+    if nc is not None:
+        result.extras["noise_characterisation"] = nc.to_dict()
+    path = result.save_json(args.out)
+    if args.plots:
+        out = Path(args.plots)
+        fit = validate_model(model, result.theta, process_recording(recs[0], result.processing))
+        plot_torques(fit, out / "fit.png", title=f"{result.estimator} fit on {Path(args.recordings[0]).name}")
+        if nc is not None:
+            plot_noise(nc, out / "noise.png")
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+        return 0
+    print(f"{result.estimator} on {len(recs)} recording(s), {result.n_samples} samples "
+          f"({result.n_periods} period(s) averaged); residual variances {np.round(result.sigma2, 5).tolist()}")
+    print(result.table())
+    print(f"wrote {path}")
+    return 0
