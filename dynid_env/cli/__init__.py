@@ -45,6 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     except DynIdError as exc:
         print(f"dynid {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `dynid plugins --json | head`
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"dynid {args.command}: interrupted", file=sys.stderr)
         return 130
