@@ -125,6 +125,7 @@ class PyBulletBackend(Backend):
     """
 
     name = "pybullet"
+    _client = None  # so that close()/__del__ work on a half-constructed instance
 
     _OPTIONS = ("model", "urdf", "tip_link", "gui", "physics_dt", "control_dt", "torque_noise_std",
                 "torque_bias", "encoder_counts", "gear_ratio", "position_noise_std", "velocity",

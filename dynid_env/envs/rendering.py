@@ -40,23 +40,27 @@ class ArmViewer:
         by_name = {self._client.getJointInfo(self._body, j)[1].decode(): j
                    for j in range(self._client.getNumJoints(self._body))}
         self._idx = [by_name[name] for name in joint_names]
-        lo, hi = self._bounds()
-        # Look at the arm from the side (along +y), far enough to see it in any pose.
-        self._target = ((lo + hi) / 2.0).tolist()
-        reach = float(np.linalg.norm(hi - lo)) + 0.2
-        self._view = p.computeViewMatrixFromYawPitchRoll(self._target, 1.6 * reach, 0.0, -10.0, 0.0, 2)
-        self._proj = p.computeProjectionMatrixFOV(60.0, self.width / self.height, 0.01, 10.0 * reach)
+        centre, reach = self._reach()
+        # Look at the arm from the side, framing the sphere it can sweep (any pose fits).
+        self._target = centre.tolist()
+        distance = 1.15 * reach / np.tan(np.radians(30.0))
+        self._view = p.computeViewMatrixFromYawPitchRoll(self._target, distance, 0.0, -10.0, 0.0, 2)
+        self._proj = p.computeProjectionMatrixFOV(60.0, self.width / self.height, 0.01, 4.0 * distance)
 
-    def _bounds(self):
+    def _reach(self):
+        """Base position and radius of the sphere the arm sweeps (from link frames and centres of mass).
+
+        Collision-shape AABBs are not used: URDFs for identification often have visuals only.
+        """
         c, body = self._client, self._body
-        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-        for link in [-1] + list(range(c.getNumJoints(body))):
-            a, b = c.getAABB(body, link)
-            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
-        # the arm can swing around its base: a sphere of its size, centred there
         base = np.asarray(c.getBasePositionAndOrientation(body)[0])
-        r = float(np.max(np.abs(np.concatenate([lo - base, hi - base]))))
-        return base - r, base + r
+        reach = 0.1
+        for link in range(c.getNumJoints(body)):
+            state = c.getLinkState(body, link)
+            com, frame = np.asarray(state[0]), np.asarray(state[4])
+            # a link extends about as far beyond its centre of mass as the frame is before it
+            reach = max(reach, np.linalg.norm(frame - base), np.linalg.norm(com - base) + np.linalg.norm(com - frame))
+        return base, float(reach)
 
     def render(self, q) -> np.ndarray:
         """The image of the arm at joint positions ``q`` (shape (n_dof,))."""

@@ -1,0 +1,87 @@
+"""check_backend over every discovered backend, and check_backend itself catching violations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dynid_env.backends.fake_backend import FakeBackend
+from dynid_env.recording import Recording
+from plugins.backend import Backend, BackendState
+from plugins.checks_backend import BackendCheckError, check_backend
+from plugins.registry import get_host
+
+
+def _small_recording():
+    t = np.arange(20) * 1e-3
+    q = np.column_stack([np.sin(t), np.cos(t)])
+    return Recording(t=t, q=q, dq=q * 0.1, tau_measured=q * 2.0)
+
+
+def _factory(name, planar2):
+    """Zero-configuration factories for backends this package knows how to configure."""
+    from dynid_env.backends.pybullet_backend import PyBulletBackend
+    from dynid_env.backends.replay_backend import ReplayBackend
+
+    return {
+        "pybullet": lambda: PyBulletBackend(model=planar2),
+        "fake": lambda: FakeBackend(model=planar2),
+        "replay": lambda: ReplayBackend(recording=_small_recording()),
+    }.get(name)
+
+
+@pytest.mark.parametrize("name", get_host().backends.names())
+def test_every_discovered_backend_conforms(name, planar2):
+    factory = _factory(name, planar2)
+    if factory is None:
+        pytest.skip(f"backend {name!r} needs configuration this test does not know (tested by its own suite)")
+    check_backend(factory)
+
+
+def test_builtin_backends_are_registered_through_the_hook():
+    names = get_host().backends.names()
+    assert {"pybullet", "fake", "replay"} <= set(names)
+    assert get_host().backends.info("pybullet").builtin
+
+
+def test_fake_double_integrator_conforms():
+    check_backend(lambda: FakeBackend(n_dof=3))
+
+
+class _IgnoresNaN(FakeBackend):
+    name = "ignores-nan"
+
+    def step(self, tau):
+        return super().step(np.nan_to_num(np.asarray(tau, dtype=float)[: self.n_dof]))
+
+
+class _WrongClock(FakeBackend):
+    name = "wrong-clock"
+
+    def step(self, tau):
+        s = super().step(tau)
+        return BackendState(s.t * 2, s.q, s.dq, s.tau_measured, s.status, s.truth)
+
+
+class _NotDeterministic(FakeBackend):
+    name = "random"
+    _rng = np.random.default_rng()
+
+    def step(self, tau):
+        s = super().step(tau)
+        return BackendState(s.t, s.q + self._rng.normal(size=self.n_dof), s.dq, s.tau_measured, s.status)
+
+
+@pytest.mark.parametrize("cls, message", [
+    (_IgnoresNaN, "NaN torque must raise"),
+    (_WrongClock, "advanced t by"),
+    (_NotDeterministic, "claims deterministic"),
+])
+def test_check_backend_reports_the_broken_rule(cls, message):
+    with pytest.raises(BackendCheckError, match=message):
+        check_backend(lambda: cls(n_dof=2))
+
+
+def test_backend_base_is_abstract():
+    with pytest.raises(TypeError):
+        Backend()

@@ -1,0 +1,76 @@
+"""The check every later figure depends on: measured torque = the identification model's torque.
+
+Driving the PyBullet backend along a designed trajectory with the sensors
+ideal, the measured torques must equal ``model.inverse_dynamics(q, dq, ddq,
+model.theta)`` (friction with sgn) to an RMS <= 1e-3 of each joint's torque
+range, using the simulated accelerations; the model comes from the lead's
+URDF parser, PyBullet from its own -- two independent implementations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+from backend_helpers import excitation
+
+from dynid_env.backends.pybullet_backend import PyBulletBackend
+from dynid_env.experiment import run_experiment
+
+
+def _rms_over_range(rec, model, ddq):
+    tau_model = model.inverse_dynamics(rec.q, rec.dq, ddq)
+    span = rec.tau_measured.max(axis=0) - rec.tau_measured.min(axis=0)
+    return np.sqrt(np.mean((rec.tau_measured - tau_model) ** 2, axis=0)) / span
+
+
+@pytest.mark.slow
+def test_planar2_paper_trajectory_consistency(planar2):
+    traj = excitation(2, 20.0)  # the paper's 0.05 Hz, 5 harmonics
+    with PyBulletBackend(model=planar2, encoder_counts=None) as backend:
+        rec = run_experiment(backend, traj, periods=1, log_rate=100.0)
+    rel = _rms_over_range(rec, planar2, rec.extras["truth_ddq"])
+    assert np.all(rel <= 1e-3), rel
+    # the only mismatch is the tanh-vs-sgn Coulomb band: it is far below the target
+    assert np.all(rel <= 5e-4), rel
+    # with the reference's accelerations (what a user has without differentiating) the
+    # residual is dominated by tracking, still a few 1e-3 at most
+    assert np.all(_rms_over_range(rec, planar2, rec.ddq_ref) <= 3e-3)
+
+
+def test_kuka_consistency(kuka):
+    traj = excitation(7, 2.0, vmax=1.0, amax=3.0, qmax=1.0)
+    with PyBulletBackend(model=kuka) as backend:
+        rec = run_experiment(backend, traj, periods=1, log_rate=1000.0)
+    rel = _rms_over_range(rec, kuka, rec.extras["truth_ddq"])
+    assert np.all(rel <= 1e-3), rel
+
+
+def test_link_torque_matches_pybullet_inverse_dynamics(planar2):
+    """Applied minus friction is what accelerates the links: PyBullet's own ID agrees to 1e-9."""
+    with PyBulletBackend(model=planar2, encoder_counts=None) as backend:
+        state = backend.reset([0.4, -0.7], [1.0, -2.0])
+        cid = backend._client._client
+        for k in range(200):
+            tau = np.array([3.0 * np.sin(0.03 * k), 1.0 * np.cos(0.05 * k)])
+            new = backend.step(tau)
+            link = new.truth["tau_joint"] - new.truth["tau_friction"]
+            ref = p.calculateInverseDynamics(backend._body, list(state.truth["q"]), list(state.truth["dq"]),
+                                             list(new.truth["ddq"]), physicsClientId=cid)
+            np.testing.assert_allclose(link, ref, atol=1e-9)
+            # friction applied: Fv dq + Fc tanh(dq/eps) at the start of the step
+            dq = state.truth["dq"]
+            f = planar2.friction_viscous * dq + planar2.friction_coulomb * np.tanh(dq / backend.coulomb_eps)
+            np.testing.assert_allclose(new.truth["tau_friction"], f, atol=1e-12)
+            state = new
+
+
+def test_substeps_average_friction_and_keep_time(planar2):
+    with PyBulletBackend(model=planar2, control_dt=5e-3, encoder_counts=None) as backend:
+        assert backend.control_dt == 5e-3
+        backend.reset([0.3, 0.2])
+        for k in range(10):
+            st = backend.step([1.0, 0.2])
+        assert st.t == pytest.approx(0.05)
+        # five 1 ms physics steps: the measured torque over the step is still the applied one
+        np.testing.assert_allclose(st.tau_measured, [1.0, 0.2])

@@ -1,0 +1,118 @@
+"""Sensor models, saturation, options and isolation of the PyBullet backend."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dynid_env.backends.pybullet_backend import PyBulletBackend
+from dynid_env.errors import InputError, ShapeError, UnknownOptionError
+from plugins.backend import Status
+
+
+def _run(backend, n, tau=(0.5, 0.1), q0=(0.3, -0.2)):
+    states = [backend.reset(q0)]
+    for _ in range(n):
+        states.append(backend.step(np.asarray(tau)))
+    return states
+
+
+def test_torque_noise_is_seeded_gaussian_with_bias(planar2):
+    sigma, bias = np.array([0.5, 0.05]), np.array([0.2, -0.01])
+    with PyBulletBackend(model=planar2, torque_noise_std=sigma, torque_bias=bias, seed=3) as b:
+        states = _run(b, 4000)
+    err = np.array([s.tau_measured - s.truth["tau_joint"] for s in states[1:]])
+    assert np.all(np.abs(err.mean(axis=0) - bias) <= 4 * sigma / np.sqrt(4000))
+    np.testing.assert_allclose(err.std(axis=0), sigma, rtol=0.05)
+    assert abs(np.corrcoef(err.T)[0, 1]) < 0.05  # independent per joint
+    with PyBulletBackend(model=planar2, torque_noise_std=sigma, torque_bias=bias, seed=3) as b:
+        again = _run(b, 50)
+    np.testing.assert_array_equal(again[50].tau_measured, states[50].tau_measured)
+    with PyBulletBackend(model=planar2, torque_noise_std=sigma, torque_bias=bias) as b:
+        other = b.reset([0.3, -0.2], seed=4)
+        other = b.step([0.5, 0.1])
+    assert not np.array_equal(other.tau_measured, states[1].tau_measured)
+
+
+def test_encoder_quantisation_from_counts_and_gear_ratio(planar2):
+    with PyBulletBackend(model=planar2, encoder_counts=4096, gear_ratio=80) as b:
+        res = 2 * np.pi / (4096 * 80)
+        np.testing.assert_allclose(b._resolution, res)
+        for s in _run(b, 300):
+            counts = s.q / res
+            np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+            assert np.all(np.abs(s.q - s.truth["q"]) <= res / 2 + 1e-15)
+    # the built-in planar2 declares its encoder: quantised by default
+    with PyBulletBackend(model=planar2) as b:
+        assert b.encoder_counts == 4096 and np.allclose(b.gear_ratio, 80)
+
+
+def test_position_noise_and_encoder_velocity(planar2):
+    with PyBulletBackend(model=planar2, encoder_counts=None, position_noise_std=1e-3, velocity="encoder", seed=0) as b:
+        states = _run(b, 2000)
+    q_err = np.array([s.q - s.truth["q"] for s in states])
+    np.testing.assert_allclose(q_err.std(axis=0), 1e-3, rtol=0.07)
+    for prev, cur in zip(states[1:], states[2:]):
+        np.testing.assert_allclose(cur.dq, (cur.q - prev.q) / b.control_dt)
+    with PyBulletBackend(model=planar2, velocity="none") as b:
+        assert all(s.dq is None for s in _run(b, 3))
+
+
+def test_torque_saturation_at_effort_limits(planar2):
+    with PyBulletBackend(model=planar2, encoder_counts=None) as b:
+        b.reset([0.0, 0.0])
+        s = b.step([100.0, -3.0])
+        assert s.status & Status.TORQUE_SATURATED
+        np.testing.assert_allclose(s.truth["tau_joint"], [15.0, -3.0])
+        np.testing.assert_allclose(s.tau_measured, [15.0, -3.0])
+        assert not b.step([1.0, 1.0]).status & Status.TORQUE_SATURATED
+
+
+def test_velocity_limit_flag(planar2):
+    with PyBulletBackend(model=planar2) as b:
+        b.reset([0.0, 0.0], [6.0, 0.0])
+        assert b.step([0.0, 0.0]).status & Status.VELOCITY_LIMIT
+
+
+def test_two_backends_in_one_process_do_not_interfere(planar2):
+    with PyBulletBackend(model=planar2) as alone:
+        ref_a = _run(alone, 100, tau=(1.0, 0.3))
+    with PyBulletBackend(model=planar2) as alone:
+        ref_b = _run(alone, 100, tau=(-2.0, 0.1), q0=(1.0, 0.5))
+    with PyBulletBackend(model=planar2) as a, PyBulletBackend(model=planar2) as b:
+        sa, sb = a.reset([0.3, -0.2]), b.reset([1.0, 0.5])
+        for _ in range(100):
+            sa, sb = a.step([1.0, 0.3]), b.step([-2.0, 0.1])
+    np.testing.assert_array_equal(sa.q, ref_a[-1].q)
+    np.testing.assert_array_equal(sb.q, ref_b[-1].q)
+
+
+def test_locked_off_chain_joints_stay_at_zero():
+    from dynid_env.robots import load_robot
+
+    panda = load_robot("franka_panda")
+    with PyBulletBackend(model=panda) as b:
+        assert len(b._locked) == 2  # the two fingers
+        b.reset(np.zeros(panda.n_dof))
+        for _ in range(50):
+            b.step(np.zeros(panda.n_dof))
+        fingers = [b._client.getJointState(b._body, j)[0] for j in b._locked]
+        np.testing.assert_allclose(fingers, 0.0, atol=1e-4)
+
+
+def test_bad_options_and_inputs(planar2):
+    with pytest.raises(UnknownOptionError, match="did you mean 'torque_noise_std'"):
+        PyBulletBackend(model=planar2, torque_noise=0.1)
+    with pytest.raises(InputError, match="whole multiple"):
+        PyBulletBackend(model=planar2, control_dt=1.5e-3)
+    with pytest.raises(ShapeError, match=r"shape \(2,\)"):
+        PyBulletBackend(model=planar2, torque_noise_std=[0.1, 0.2, 0.3])
+    with pytest.raises(InputError, match="velocity"):
+        PyBulletBackend(model=planar2, velocity="tachometer")
+    with PyBulletBackend(model=planar2) as b:
+        b.reset([0.0, 0.0])
+        with pytest.raises(InputError, match="joint 2 is nan"):
+            b.step([0.0, float("nan")])
+        with pytest.raises(ShapeError):
+            b.step([0.0, 0.0, 0.0])
+    b.close()  # idempotent
