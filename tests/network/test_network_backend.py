@@ -341,12 +341,16 @@ def test_server_process_killed_mid_trajectory(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "dynid_env.network.server", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
+        import select
+
         line = ""
         deadline = time.monotonic() + 30
-        while not line.startswith("listening on") and time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if proc.poll() is not None:
+        while not line.startswith("listening on") and proc.poll() is None:
+            remaining = deadline - time.monotonic()
+            # select() bounds the wait: a server that never prints cannot hang the test.
+            if remaining <= 0 or not select.select([proc.stdout], [], [], remaining)[0]:
                 break
+            line = proc.stdout.readline()
         assert line.startswith("listening on 127.0.0.1:"), line
         port = int(line.rsplit(":", 1)[1])
         net = NetworkBackend(address=("127.0.0.1", port), timeout=0.2)
