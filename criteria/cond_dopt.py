@@ -9,6 +9,7 @@ import numpy as np
 from plugins.criterion import Criterion, Formulation, check_option
 
 from ._linalg import as_w, cond_and_grad, neg_logdet_and_grad
+from .condition import CondEpigraph
 
 
 class CondDOptimality(Criterion):
@@ -55,18 +56,17 @@ class CondDOptimality(Criterion):
         return _EmbeddedFormulation(self, Sigma=Sigma)
 
 
-class _EmbeddedFormulation(Formulation):
-    constraint_names = ("F2 <= omega2",)
-
-    def objective(self, W, aux) -> float:
-        return cond_and_grad(W, False)[0]
-
-    def objective_gradient(self, W, aux):
-        return cond_and_grad(W, True)[1], np.zeros(0)
+class _EmbeddedFormulation(CondEpigraph):
+    """Epigraph of cond (see :class:`~criteria.condition.CondEpigraph`) plus ``omega2 - F2(W) >= 0`` (last row)."""
 
     def constraints(self, W, aux):
-        return np.array([self.criterion.omega2 - neg_logdet_and_grad(W, self.Sigma, False)[0]])
+        f2 = neg_logdet_and_grad(W, self.Sigma, False)[0]
+        return np.concatenate([super().constraints(W, aux), [self.criterion.omega2 - f2]])
 
     def constraints_jacobian(self, W, aux):
+        rank1, Ja = super().constraints_jacobian(W, aux)
         g = neg_logdet_and_grad(W, self.Sigma, True)[1]
-        return -g[None], np.zeros((1, 0))
+        return [rank1, -g[None]], np.vstack([Ja, np.zeros((1, self.n_aux))])
+
+    def report(self, W, aux) -> dict:
+        return {"F2 <= omega2": float(self.criterion.omega2 - neg_logdet_and_grad(W, self.Sigma, False)[0])}

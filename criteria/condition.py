@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-from plugins.criterion import Criterion
+import numpy as np
 
+from plugins.criterion import Criterion, Formulation
+
+from . import _eigen_bounds as eb
 from ._linalg import as_w, cond_and_grad
 
 
@@ -26,3 +29,39 @@ class Condition(Criterion):
 
     def gradient(self, W, *, Sigma=None):
         return cond_and_grad(as_w(W), True)[1]
+
+    def formulation(self, *, Sigma=None) -> Formulation:
+        return CondEpigraph(self, Sigma=Sigma)
+
+
+class CondEpigraph(Formulation):
+    """``min (alpha - beta)/2`` s.t. ``beta <= log lambda_i(W^T W) <= alpha`` (see :mod:`criteria._eigen_bounds`).
+
+    Subclasses append further constraints after the ``2 N_b`` eigenvalue bounds.
+    """
+
+    n_aux = 2
+    aux_names = ("alpha", "beta")
+    i_alpha, i_beta = 0, 1
+
+    def initial_aux(self, W):
+        a, b = eb.initial_bounds(W)
+        return np.array([a, b])
+
+    def objective(self, W, aux) -> float:
+        return 0.5 * float(aux[self.i_alpha] - aux[self.i_beta])
+
+    def objective_gradient(self, W, aux):
+        g = np.zeros(self.n_aux)
+        g[self.i_alpha], g[self.i_beta] = 0.5, -0.5
+        return np.zeros_like(W), g
+
+    def constraints(self, W, aux):
+        return eb.bound_constraints(W, aux[self.i_alpha], aux[self.i_beta])
+
+    def constraints_jacobian(self, W, aux):
+        return eb.bound_jacobian(W, self.n_aux, self.i_alpha, self.i_beta)
+
+    def report(self, W, aux) -> dict:
+        # the eigenvalue bounds are artefacts of the reformulation, not constraints of the user's problem
+        return {}

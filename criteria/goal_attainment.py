@@ -8,7 +8,10 @@ import numpy as np
 
 from plugins.criterion import Criterion, Formulation, check_option
 
+from plugins.criterion import RankOneRows
+
 from ._linalg import as_w, cond_and_grad, neg_logdet_and_grad
+from .condition import CondEpigraph
 
 
 class GoalAttainment(Criterion):
@@ -29,7 +32,10 @@ class GoalAttainment(Criterion):
     ``weight_cond``, ``weight_dopt`` (default ``None`` = ``|goal|``, the usual
     relative attainment of ``fgoalattain``), which must be > 0.
     :meth:`formulation` adds gamma as an auxiliary variable and the two goal
-    constraints, exactly as written above.
+    constraints; the cond goal is posed smoothly through the eigenvalue
+    epigraph of :class:`~criteria.condition.CondEpigraph`:
+    ``beta <= log lambda_i(W^T W) <= alpha`` and
+    ``2 log(F1* + w1 gamma) >= alpha - beta`` (so ``cond <= F1* + w1 gamma``).
     """
 
     name = "goal_attainment"
@@ -39,6 +45,8 @@ class GoalAttainment(Criterion):
     summary = "min gamma s.t. F1 - w1 gamma <= F1*, F2 - w2 gamma <= F2* (F3, goal attainment)"
 
     def _validate(self) -> None:
+        check_option(isinstance(self.options["goal_cond"], (int, float)) and self.options["goal_cond"] >= 1,
+                     f"expected goal_cond >= 1 (cond(W) >= 1 always), got {self.options['goal_cond']!r}")
         for key in ("goal_cond", "goal_dopt"):
             v = self.options[key]
             check_option(isinstance(v, (int, float)) and math.isfinite(v),
@@ -72,26 +80,46 @@ class GoalAttainment(Criterion):
         return _GoalFormulation(self, Sigma=Sigma)
 
 
-class _GoalFormulation(Formulation):
-    n_aux = 1
-    aux_names = ("gamma",)
-    constraint_names = ("F1 - w1 gamma <= F1*", "F2 - w2 gamma <= F2*")
+class _GoalFormulation(CondEpigraph):
+    """aux = (alpha, beta, gamma); rows: 2 N_b eigenvalue bounds, the cond goal, the F2 goal."""
+
+    n_aux = 3
+    aux_names = ("alpha", "beta", "gamma")
 
     def initial_aux(self, W):
-        return np.array([self.criterion.evaluate(W, Sigma=self.Sigma)])
+        a, b = super().initial_aux(W)
+        cr = self.criterion
+        f, _, _ = cr._values(W, self.Sigma, False)
+        gamma = float(np.max((f - cr.goals) / cr.weights)) + 1e-9
+        return np.array([a, b, gamma])
+
+    def aux_bounds(self):
+        cr = self.criterion
+        # keep F1* + w1 gamma > 0 so that its log exists
+        return [(None, None), (None, None), (-cr.goals[0] / cr.weights[0] * (1 - 1e-9), None)]
 
     def objective(self, W, aux) -> float:
-        return float(aux[0])
+        return float(aux[2])
 
     def objective_gradient(self, W, aux):
-        return np.zeros_like(W), np.ones(1)
+        return np.zeros_like(W), np.array([0.0, 0.0, 1.0])
 
     def constraints(self, W, aux):
         cr = self.criterion
-        f, _, _ = cr._values(W, self.Sigma, False)
-        return cr.goals + cr.weights * aux[0] - f
+        target = cr.goals[0] + cr.weights[0] * aux[2]
+        cond_goal = 2.0 * np.log(target) - (aux[0] - aux[1]) if target > 0 else -1e20
+        f2 = neg_logdet_and_grad(W, self.Sigma, False)[0]
+        return np.concatenate([super().constraints(W, aux), [cond_goal, cr.goals[1] + cr.weights[1] * aux[2] - f2]])
 
     def constraints_jacobian(self, W, aux):
         cr = self.criterion
-        _, gc, gd = cr._values(W, self.Sigma, True)
-        return -np.stack([gc, gd]), cr.weights[:, None].copy()
+        rank1, Ja = super().constraints_jacobian(W, aux)
+        target = cr.goals[0] + cr.weights[0] * aux[2]
+        g = neg_logdet_and_grad(W, self.Sigma, True)[1]
+        zero = RankOneRows(np.zeros((1, W.shape[0])), np.zeros((1, W.shape[1])))
+        extra = np.array([[-1.0, 1.0, 2.0 * cr.weights[0] / target], [0.0, 0.0, cr.weights[1]]])
+        return [rank1, zero, -g[None]], np.vstack([Ja, extra])
+
+    def report(self, W, aux) -> dict:
+        # goal attainment has no hard constraint: gamma absorbs any miss (its value is the criterion)
+        return {}

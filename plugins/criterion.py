@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 from .errors import InputError, UnknownOptionError
 
-__all__ = ["Criterion", "Formulation"]
+__all__ = ["Criterion", "Formulation", "RankOneRows", "check_option"]
 
 
 class Criterion:
@@ -94,6 +94,27 @@ class Criterion:
         return f"{type(self).__name__}({opts})"
 
 
+class RankOneRows:
+    """A stack of rank-one matrices ``J[i] = outer(left[i], right[i])``.
+
+    ``left`` has shape ``(n, rows)``, ``right`` ``(n, N_b)``.  A formulation may
+    return it instead of a dense ``(n, rows, N_b)`` Jacobian; the optimizer
+    then chains it through dW/dz without forming the dense array (eigenvalue
+    gradients ``2 W v_i v_i^T`` are of this form).
+    """
+
+    def __init__(self, left, right) -> None:
+        self.left, self.right = left, right
+
+    def dense(self):
+        import numpy as np
+
+        return np.einsum("ir,ic->irc", np.asarray(self.left), np.asarray(self.right))
+
+    def __len__(self) -> int:
+        return len(self.left)
+
+
 class Formulation:
     """What an optimizer minimises for a criterion, over ``(W(x), aux)``.
 
@@ -105,7 +126,8 @@ class Formulation:
       (dF/dW, dF/daux)`` (or ``None``),
     * ``constraints(W, aux) -> array (n_constraints,)``, feasible when every
       entry is ``>= 0``, and ``constraints_jacobian(W, aux) -> (dg/dW of shape
-      (n_constraints, *W.shape), dg/daux of shape (n_constraints, n_aux))``.
+      (n_constraints, *W.shape) -- or a :class:`RankOneRows`, or a list of such
+      blocks stacked in order -- , dg/daux of shape (n_constraints, n_aux))``.
 
     The base implementation wraps a plain criterion: objective =
     ``criterion.evaluate``, no auxiliary variables, no constraints.
@@ -155,7 +177,12 @@ class Formulation:
         return np.zeros((0,) + tuple(np.shape(W))), np.zeros((0, self.n_aux))
 
     def report(self, W, aux) -> dict:
-        """Named constraint values at ``(W, aux)`` for result objects (``>= 0`` means met)."""
+        """The user-facing constraints at ``(W, aux)`` by name (``>= 0`` means met).
+
+        Rows that only exist because of a reformulation (e.g. eigenvalue bounds
+        of an epigraph) are left out; the optimizer declares a start feasible
+        when every reported value is ``>= -tol``.
+        """
         vals = self.constraints(W, aux)
         return {name: float(v) for name, v in zip(self.constraint_names, vals)}
 

@@ -1,0 +1,553 @@
+"""Excitation design: optimise Fourier trajectories for any criterion plugin.
+
+The problem (paper eqs. 13-14, generalised to any criterion's formulation)::
+
+    minimise    f(W(z), aux)                       (criterion objective)
+    subject to  g(W(z), aux) >= 0                  (criterion constraints, e.g. F4's F2 <= omega2)
+                lower <= q(t) <= upper, |dq(t)| <= dq_max, |ddq(t)| <= ddq_max  on the grid
+                q = dq = ddq = 0 at t0             (eliminated: z spans their null space)
+
+solved by SLSQP with analytic gradients (criterion gradient wrt W chained with
+dW/dz, see :mod:`dynid_env.design_problem`).  The limits are linear in z; rather
+than hand SLSQP one row per sample and limit (24 000 rows for the paper's
+setup), an active-set loop passes only rows near their bound -- a coarse cover
+plus the local peaks of every signal -- checks all rows of the 10x finer grid
+after each solve, adds the violated ones and re-solves from there.  The grid is
+a subset of the fine grid, so both are met at the end.
+
+The Coulomb columns sgn(dq) are replaced by tanh(dq/eps) during the search
+with eps decreasing (continuation); the last stage uses eps = 1e-9, which is
+the exact sign on every sample not within 1e-8 rad/s of zero.  Every value
+reported in :class:`DesignResult` is computed with the exact model (eps = 0).
+
+Starts are random feasible points: a seeded random direction scaled into the
+limits (the feasible set is convex and contains the zero trajectory).  Start
+``i`` of seed ``s`` uses ``numpy.random.default_rng([s, i])``, so a start is
+reproducible on its own.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .design_problem import DesignProblem
+from .errors import InfeasibleError, InputError
+from .input_checks import reject_unknown
+from .trajectory import FourierTrajectory, TrajectoryLimits
+
+__all__ = ["design_trajectory", "DesignResult", "DesignStart", "resolve_criterion", "evaluate_all_criteria",
+           "TABLE1_CRITERIA"]
+
+#: Criteria reported for every optimum (the paper's Table 1 rows with default weights, F2 included).
+TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard")
+
+DEFAULT_SIGN_EPS = (0.01, 0.001)
+import os as _os
+_DEBUG = bool(_os.environ.get("DYNID_DESIGN_DEBUG"))
+_SCREEN_PENALTY = float(_os.environ.get("DYNID_SCREEN_PENALTY", "0.1"))
+
+
+@dataclass
+class DesignStart:
+    """One optimisation start.
+
+    Attributes
+    ----------
+    trajectory : FourierTrajectory
+    value : float
+        The design criterion's exact value (``criterion.evaluate``, lower is better).
+    criteria : dict
+        Exact values of every Table 1 criterion (``TABLE1_CRITERIA``) and of the design criterion.
+    constraints : dict
+        The criterion's own constraints (``>= 0`` met), exact model.
+    grid, fine : dict
+        :meth:`LimitReport.to_dict` of the limits on the sampling grid and on the 10x grid.
+    boundary_residual : float
+        ``max |q|, |dq|, |ddq|`` at t0.
+    feasible : bool
+        Limits met on the grid (violation <= 1e-6) and criterion constraints met (>= -tol).
+    iterations, evaluations : int
+        SLSQP iterations and objective evaluations, all stages and active-set rounds.
+    wall_time : float
+        Seconds for this start.
+    status : str
+        Solver message of the last stage.
+    success : bool
+        The last SLSQP run reported success.
+    """
+
+    index: int
+    seed: int
+    trajectory: FourierTrajectory
+    z: np.ndarray
+    value: float
+    criteria: dict
+    constraints: dict
+    grid: dict
+    fine: dict
+    boundary_residual: float
+    feasible: bool
+    iterations: int
+    evaluations: int
+    wall_time: float
+    status: str
+    success: bool
+    active_rows: int = 0
+
+    def to_dict(self) -> dict:
+        return {
+            "index": self.index, "seed": self.seed, "value": _num(self.value),
+            "criteria": {k: _num(v) for k, v in self.criteria.items()},
+            "constraints": {k: _num(v) for k, v in self.constraints.items()},
+            "limits_grid": self.grid, "limits_fine": self.fine,
+            "boundary_residual": self.boundary_residual, "feasible": self.feasible,
+            "iterations": self.iterations, "evaluations": self.evaluations,
+            "wall_time": self.wall_time, "status": self.status, "success": self.success,
+            "active_rows": self.active_rows,
+        }
+
+
+@dataclass
+class DesignResult:
+    """All starts of one design run and the best feasible one.
+
+    ``best`` is the feasible start with the lowest criterion value;
+    ``trajectory``, ``value`` and ``criteria`` forward to it.
+    """
+
+    criterion: object
+    starts: list
+    settings: dict
+    wall_time: float
+    best_index: int = field(default=0)
+
+    @property
+    def best(self) -> DesignStart:
+        return self.starts[self.best_index]
+
+    @property
+    def trajectory(self) -> FourierTrajectory:
+        return self.best.trajectory
+
+    @property
+    def value(self) -> float:
+        return self.best.value
+
+    @property
+    def criteria(self) -> dict:
+        return self.best.criteria
+
+    def values(self, key: str) -> np.ndarray:
+        """One criterion's exact value at every start, shape (starts,)."""
+        return np.array([s.criteria[key] for s in self.starts])
+
+    def to_dict(self) -> dict:
+        return {
+            "criterion": self.criterion.name, "options": _jsonable(self.criterion.options),
+            "settings": self.settings, "wall_time": self.wall_time, "best_index": self.best_index,
+            "starts": [s.to_dict() for s in self.starts],
+        }
+
+
+def resolve_criterion(criterion, options: dict | None = None, *, host=None):
+    """A criterion instance from a name (via the plugin host), a class or an instance."""
+    from plugins.criterion import Criterion
+
+    options = dict(options or {})
+    if isinstance(criterion, Criterion):
+        if options:
+            raise InputError("options given together with a criterion instance; pass the class or a name")
+        return criterion
+    if isinstance(criterion, type) and issubclass(criterion, Criterion):
+        return criterion(**options)
+    if isinstance(criterion, str):
+        if host is None:
+            from plugins import get_host
+
+            host = get_host()
+        cls = _lookup(host, criterion)
+        return cls(**options)
+    raise InputError(f"expected a criterion name, class or instance, got {type(criterion).__name__}")
+
+
+def _lookup(host, name: str):
+    reg = host.criteria
+    try:
+        return reg.get(name)
+    except Exception as first:  # try aliases (F1..F4 etc.) before reporting the original error
+        for other in reg.names():
+            cls = reg.get(other)
+            if name.lower() in (a.lower() for a in getattr(cls, "aliases", ())):
+                return cls
+        raise first
+
+
+def evaluate_all_criteria(W, Sigma=None, *, host=None, extra=None) -> dict:
+    """Exact values of every Table 1 criterion (default weights) at ``W``; ``extra`` adds instances."""
+    out = {}
+    for name in TABLE1_CRITERIA:
+        crit = resolve_criterion(name, host=host)
+        out[name] = crit.evaluate(W, Sigma=Sigma if crit.needs_sigma else None)
+    for crit in extra or ():
+        out[crit.name] = crit.evaluate(W, Sigma=Sigma if crit.needs_sigma else None)
+    return out
+
+
+def design_trajectory(model, criterion="cond", *, options: dict | None = None, limits=None, n_harmonics: int = 5,
+                      period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
+                      sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
+                      start_scale=(0.5, 0.95), search_stride: int = 4, screen: int = 32, progress=None, host=None, initial=None,
+                      **unknown) -> DesignResult:
+    """Optimise an excitation trajectory for ``criterion`` under joint limits.
+
+    Parameters
+    ----------
+    model : linear-in-parameters model (``n_dof``, ``n_params``, ``regressor``)
+        E.g. :class:`~dynid_env.paper_model.Planar2PaperModel` or the result of
+        :func:`~dynid_env.base_parameters.compute_base_parameters`.  A standard
+        (rank-deficient) parameter set makes every ``W`` singular and raises.
+    criterion : str, Criterion class or instance
+        A registered name (``"cond"``, ``"dopt"``, ``"cond_dopt"``, aliases ``F1``..``F4``).
+    options : dict
+        Hyperparameters for the criterion (``{"omega2": -75}``).
+    limits : TrajectoryLimits or an object with lower/upper/velocity/acceleration
+        Defaults to ``model.limits``.
+    n_harmonics, period, rate : int, float (s), float (Hz)
+        Fourier series and sampling grid (``M = round(period*rate)`` samples).
+    Sigma : None or array
+        Noise variances: per joint (n_dof,), per row (M*n_dof,) or a full matrix.
+    starts, seed : int
+        Number of random feasible starts; start ``i`` uses ``default_rng([seed, i])``.
+    sign_eps : sequence of float
+        Continuation of the tanh width replacing sgn(dq) during the search.
+    maxiter, ftol : SLSQP settings per stage.
+    start_scale : (low, high)
+        Random starts are scaled to ``U(low, high)`` of the largest feasible amplitude.
+    progress : callable(index, starts, DesignStart) or None
+        Called after each start (the CLI draws its progress bar with it).
+    initial : FourierTrajectory or None
+        Start the first run from this trajectory instead of a random point.
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    InfeasibleError
+        Limits that exclude q = 0, too few harmonics or samples for the
+        parameters, or no start meeting the criterion's constraints (e.g. an
+        unattainable ``omega2``); the message names the constraint.
+    """
+    reject_unknown(unknown, "design_trajectory", [])
+    t_all = time.perf_counter()
+    crit = resolve_criterion(criterion, options, host=host)
+    if limits is None:
+        limits = getattr(model, "limits", None)
+        if limits is None:
+            raise InputError("the model has no limits; pass limits=TrajectoryLimits(...)")
+    if int(starts) != starts or starts < 1:
+        raise InputError(f"expected starts to be a positive integer, got {starts!r}")
+    sign_eps = tuple(float(e) for e in np.atleast_1d(sign_eps))
+    if not sign_eps or any(not e > 0 for e in sign_eps):
+        raise InputError(f"expected sign_eps to be positive widths, got {sign_eps!r}")
+    problem = DesignProblem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma)
+    sigma_for = problem.Sigma if crit.needs_sigma else None
+    form = crit.formulation(Sigma=sigma_for)
+    extra = [crit] if crit.name not in TABLE1_CRITERIA else []
+    results = []
+    for i in range(int(starts)):
+        t0 = time.perf_counter()
+        rng = np.random.default_rng([int(seed), i])
+        if i == 0 and initial is not None:
+            z0 = problem.z_from_trajectory(initial)
+        else:
+            z0 = _screened_start(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride)
+        run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
+                        search_stride=search_stride)
+        res = _finish(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
+        res.wall_time = time.perf_counter() - t0
+        results.append(res)
+        if progress is not None:
+            progress(i, int(starts), res)
+    feasible = [r for r in results if r.feasible]
+    if not feasible:
+        raise InfeasibleError(_infeasible_message(crit, form, results))
+    best = min(feasible, key=lambda r: (r.value, r.index))
+    settings = {"n_dof": problem.n_dof, "n_params": problem.n_params, "n_harmonics": problem.n_harmonics,
+                "period": problem.period, "rate": problem.rate, "n_samples": problem.n_samples,
+                "limits": problem.limits.to_dict(), "seed": int(seed), "starts": int(starts),
+                "sign_eps": list(sign_eps), "maxiter": maxiter, "ftol": ftol,
+                "param_names": list(getattr(model, "param_names", [])),
+                "sigma": None if problem.Sigma is None else _sigma_summary(problem)}
+    return DesignResult(criterion=crit, starts=results, settings=settings,
+                        wall_time=time.perf_counter() - t_all, best_index=best.index)
+
+
+# -- internals --------------------------------------------------------------------------
+def _random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
+    lo, hi = start_scale
+    for _ in range(20):
+        d = rng.standard_normal(problem.n_z)
+        s = problem.max_feasible_scale(d)
+        if math.isfinite(s) and s > 0:
+            return d * s * rng.uniform(lo, hi)
+    raise InfeasibleError("no random trajectory fits the limits (every direction is blocked); "
+                          "check that the limits leave room around q = 0")
+
+
+def _screened_start(problem: DesignProblem, crit, rng, start_scale, screen: int, eps: float, stride: int):
+    """Best of ``screen`` random feasible points by the merit ``objective + 0.1 * sum(constraint violations)``.
+
+    Screening costs one W evaluation per candidate on the search grid and lifts
+    the median optimum a lot on multi-modal problems (cond-type criteria).
+    """
+    if screen <= 1:
+        return _random_start(problem, rng, start_scale)
+    grid = _view(problem, stride)
+    form = _formulation(crit, grid)
+    best, best_z = np.inf, None
+    for _ in range(int(screen)):
+        z = _random_start(problem, rng, start_scale)
+        W = grid.observation_matrix(z, sign_eps=eps)
+        aux = np.asarray(form.initial_aux(W), dtype=float)
+        merit = form.objective(W, aux)
+        c = np.asarray(form.constraints(W, aux), dtype=float)
+        merit += _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
+        if math.isfinite(merit) and merit < best:
+            best, best_z = merit, z
+    return best_z if best_z is not None else _random_start(problem, rng, start_scale)
+
+
+class _Evaluator:
+    """Caches W(z) and its state derivatives for the current iterate (on ``problem``, possibly a grid view)."""
+
+    def __init__(self, problem: DesignProblem, form, n_aux: int):
+        self.problem, self.form, self.n_aux = problem, form, n_aux
+        self.eps = None
+        self._key = None
+        self.n_eval = 0
+
+    def set_grid(self, problem: DesignProblem, form, eps: float) -> None:
+        self.problem, self.form, self.eps, self._key = problem, form, eps, None
+
+    def _at(self, v, *, derivatives: bool = False):
+        """``W`` at ``v`` (and the state derivatives ``self.D`` when asked); cached per iterate."""
+        key = v.tobytes()
+        if key != self._key:
+            self.W = self.problem.observation_matrix(v[:self.problem.n_z], sign_eps=self.eps)
+            self.D = None
+            self._key = key
+            self.n_eval += 1
+        if derivatives and self.D is None:
+            self.W, self.D = self.problem.linearize(v[:self.problem.n_z], sign_eps=self.eps)
+        return self.W
+
+    def objective(self, v) -> float:
+        f = self.form.objective(self._at(v), v[self.problem.n_z:])
+        # rank-deficient W: a large finite value keeps SLSQP's line search working
+        return float(f) if math.isfinite(f) else 1e20
+
+    def objective_grad(self, v) -> np.ndarray:
+        W = self._at(v, derivatives=True)
+        aux = v[self.problem.n_z:]
+        if not math.isfinite(self.form.objective(W, aux)):
+            return np.zeros_like(v)
+        gw = self.form.objective_gradient(W, aux)
+        if gw is None:
+            return self._fd_gradient(v, lambda u: self.form.objective(self._at(u), u[self.problem.n_z:]))
+        gW, ga = gw
+        if not np.any(gW):
+            gz = np.zeros(self.problem.n_z)  # epigraph objectives depend on aux only
+        else:
+            gz = self.problem.pullback(gW, self.D)
+        return np.concatenate([gz, np.asarray(ga, dtype=float)])
+
+    def constraints(self, v):
+        W = self._at(v)
+        c = np.asarray(self.form.constraints(W, v[self.problem.n_z:]), dtype=float)
+        return np.where(np.isfinite(c), c, -1e20)
+
+    def constraints_jac(self, v):
+        W = self._at(v, derivatives=True)
+        JW, Ja = self.form.constraints_jacobian(W, v[self.problem.n_z:])
+        Jz = self.problem.pullback_rows(JW, self.D)
+        return np.hstack([Jz, np.asarray(Ja, dtype=float).reshape(Jz.shape[0], self.n_aux)])
+
+    def _fd_gradient(self, v, f, h=1e-6):
+        g = np.empty_like(v)
+        for i in range(v.size):
+            e = np.zeros_like(v)
+            e[i] = h
+            g[i] = (f(v + e) - f(v - e)) / (2 * h)
+        return g
+
+
+class _ActiveSet:
+    """Fine-grid limit rows handed to SLSQP: a coarse cover plus rows near their bound."""
+
+    def __init__(self, problem: DesignProblem, n_cover: int = 100):
+        self.problem = problem
+        self.signals = problem.limit_signals()
+        mf = problem.t_fine.shape[0]
+        self.mf = mf
+        stride = max(1, mf // n_cover)
+        self.rows = [set(range(0, mf, stride)) for _ in self.signals]
+
+    def relative_values(self, z):
+        """``sign*s(t)/bound`` on the fine grid per signal (feasible when <= 1)."""
+        p = self.problem
+        return [sgn * (p.P_fine[j][k] @ z[j * p.nz_joint:(j + 1) * p.nz_joint]) / bnd
+                for (j, k, sgn, bnd) in self.signals]
+
+    def add_near(self, z, delta: float) -> int:
+        """Add the local peaks with slack < delta (and neighbours); return the number of new rows."""
+        added = 0
+        for rows, v in zip(self.rows, self.relative_values(z)):
+            peak = (v >= np.roll(v, 1)) & (v >= np.roll(v, -1)) & (v > 1.0 - delta)
+            idx = np.flatnonzero(peak | (v > 1.0))
+            new = set()
+            for off in (-8, -3, -1, 0, 1, 3, 8):
+                new.update(((idx + off) % self.mf).tolist())
+            before = len(rows)
+            rows.update(new)
+            added += len(rows) - before
+        return added
+
+    def max_violation(self, z) -> float:
+        return max(float(np.max(v)) for v in self.relative_values(z)) - 1.0
+
+    def matrix(self, n_aux: int):
+        p = self.problem
+        blocks = []
+        for rows, (j, k, sgn, bnd) in zip(self.rows, self.signals):
+            idx = np.fromiter(sorted(rows), dtype=int)
+            block = np.zeros((idx.size, p.n_z + n_aux))
+            block[:, j * p.nz_joint:(j + 1) * p.nz_joint] = sgn * p.P_fine[j][k][idx] / bnd
+            blocks.append(block)
+        return np.vstack(blocks) if blocks else np.zeros((0, p.n_z + n_aux))
+
+
+def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, search_stride: int = 1,
+              max_rounds: int = 8):
+    """Continuation over ``sign_eps`` (all but the last stage on a ``search_stride`` grid view),
+    each stage an active-set loop of SLSQP runs (see module docstring)."""
+    stages = [(eps, search_stride) for eps in sign_eps[:-1]] + [(sign_eps[-1], 1)]
+    grid0 = _view(problem, stages[0][1])
+    form = _formulation(crit, grid0)
+    n_aux = int(form.n_aux)
+    ev = _Evaluator(problem, form, n_aux)
+    W0 = grid0.observation_matrix(z0, sign_eps=stages[0][0])
+    aux0 = np.asarray(form.initial_aux(W0), dtype=float).reshape(n_aux)
+    v = np.concatenate([z0, aux0])
+    n_con = int(np.size(form.constraints(W0, aux0)))
+    active = _ActiveSet(problem)
+    active.add_near(z0, 0.2)
+    bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
+    nit, status, success = 0, "not run", False
+    for eps, stride in stages:
+        grid = _view(problem, stride)
+        form = _formulation(crit, grid)
+        ev.set_grid(grid, form, eps)
+        if n_aux:
+            # re-seat the auxiliary variables on the new grid/smoothing (keeps the start feasible)
+            v[problem.n_z:] = form.initial_aux(ev._at(v))
+        for _ in range(max_rounds):
+            A = active.matrix(n_aux)
+            cons = [{"type": "ineq", "fun": (lambda u, A=A: 1.0 - A @ u), "jac": (lambda u, A=A: -A)}]
+            if n_con:
+                cons.append({"type": "ineq", "fun": ev.constraints, "jac": ev.constraints_jac})
+            res = minimize(ev.objective, v, jac=ev.objective_grad, method="SLSQP",
+                           bounds=bounds if n_aux else None, constraints=cons,
+                           options={"maxiter": maxiter, "ftol": ftol})
+            nit += int(res.nit)
+            status, success = str(res.message), bool(res.success)
+            v = np.asarray(res.x, dtype=float)
+            if _DEBUG:
+                import sys
+                print(f"  eps={eps:g} stride={stride} rows={A.shape[0]} nit={res.nit} f={res.fun:.6g} "
+                      f"viol={active.max_violation(v[:problem.n_z]):.2e} {res.message}", file=sys.stderr)
+            if active.max_violation(v[:problem.n_z]) <= 1e-10:
+                break
+            active.add_near(v[:problem.n_z], 0.02)
+        active.add_near(v[:problem.n_z], 0.05)
+    return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
+            "active_rows": int(sum(len(r) for r in active.rows))}
+
+
+def _formulation(crit, grid: DesignProblem):
+    return crit.formulation(Sigma=grid.Sigma if crit.needs_sigma else None)
+
+
+def _view(problem: DesignProblem, stride: int) -> DesignProblem:
+    if stride > 1 and problem.Sigma is not None and problem.Sigma.ndim == 2:
+        return problem  # a full covariance matrix cannot be sub-sampled
+    return problem.view(min(int(stride), max(1, problem.n_samples * problem.n_dof // (4 * problem.n_params))))
+
+
+def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra) -> DesignStart:
+    z = run["v"][:problem.n_z]
+    aux = run["v"][problem.n_z:]
+    W = problem.observation_matrix(z, sign_eps=0.0)
+    sigma = problem.Sigma if crit.needs_sigma else None
+    value = crit.evaluate(W, Sigma=sigma)
+    values = evaluate_all_criteria(W, problem.Sigma, host=host, extra=extra)
+    cons = form.report(W, aux)
+    traj = problem.trajectory(z)
+    grid = traj.check_limits(problem.limits, problem.t)
+    fine = traj.check_limits(problem.limits, problem.t_fine)
+    tol = float(getattr(crit, "tol", 1e-6))
+    feasible = (grid.max_violation <= 1e-6 and math.isfinite(values["cond"])
+                and all(c >= -tol for c in cons.values()))
+    return DesignStart(index=index, seed=seed, trajectory=traj, z=z, value=value, criteria=values,
+                       constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
+                       boundary_residual=traj.boundary_residual(), feasible=bool(feasible),
+                       iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
+                       status=run["status"], success=run["success"], active_rows=run["active_rows"])
+
+
+def _infeasible_message(crit, form, results) -> str:
+    worst = {}
+    for r in results:
+        for name, c in r.constraints.items():
+            worst[name] = max(worst.get(name, -np.inf), c)
+    bad = [f"{name} (best slack {val:.4g} over {len(results)} start(s))" for name, val in worst.items() if val < 0]
+    if bad:
+        return (f"criterion {crit.name!r} {crit.options}: no start met the constraint " + "; ".join(bad)
+                + ". The target is probably unattainable under these limits; relax it (e.g. a larger omega2) "
+                  "or widen the limits")
+    if any(not math.isfinite(r.criteria.get("cond", np.inf)) for r in results):
+        return ("the observation matrix is rank deficient at every optimum: too few harmonics or samples for "
+                "the parameters, or the model has unidentifiable (non-base) parameters; use base parameters")
+    viol = max(r.grid["max_violation"] for r in results)
+    return f"no start met the joint limits on the grid (largest violation {viol:.3g}); widen the limits"
+
+
+def _sigma_summary(problem: DesignProblem):
+    S = problem.Sigma
+    if S.ndim == 1:
+        per_joint = S[:problem.n_dof]
+        if np.allclose(np.tile(per_joint, problem.n_samples), S):
+            return {"per_joint_variance": per_joint.tolist()}
+        return {"per_row_variance": "custom"}
+    return {"matrix": "custom"}
+
+
+def _num(v):
+    v = float(v)
+    return v if math.isfinite(v) else (None if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+
+
+def _jsonable(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        out[k] = v if isinstance(v, (int, float, str, bool, type(None))) else repr(v)
+    return out
+
+
+__all__ += ["TrajectoryLimits"]
