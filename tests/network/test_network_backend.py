@@ -334,23 +334,27 @@ def test_silent_controller_times_out_in_time(fake_controller, one_joint_state):
     assert len(commands) == 4 and len({m.seq for m in commands}) == 1  # 3 re-sends of the same seq
 
 
-def test_server_process_killed_mid_trajectory(tmp_path):
+def test_server_process_killed_mid_trajectory():
+    import queue
     import subprocess
     import sys
+    import threading
 
     proc = subprocess.Popen([sys.executable, "-m", "dynid_env.network.server", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    # A reader thread + queue.get(timeout) bound the wait: a server that never
+    # prints cannot hang the test (select() would miss lines already buffered).
+    lines: queue.Queue = queue.Queue()
+    reader = threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True)
+    reader.start()
     try:
-        import select
-
         line = ""
         deadline = time.monotonic() + 30
-        while not line.startswith("listening on") and proc.poll() is None:
-            remaining = deadline - time.monotonic()
-            # select() bounds the wait: a server that never prints cannot hang the test.
-            if remaining <= 0 or not select.select([proc.stdout], [], [], remaining)[0]:
+        while not line.startswith("listening on"):
+            try:
+                line = lines.get(timeout=max(deadline - time.monotonic(), 0.01))
+            except queue.Empty:
                 break
-            line = proc.stdout.readline()
         assert line.startswith("listening on 127.0.0.1:"), line
         port = int(line.rsplit(":", 1)[1])
         net = NetworkBackend(address=("127.0.0.1", port), timeout=0.2)
@@ -369,4 +373,5 @@ def test_server_process_killed_mid_trajectory(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+        reader.join(5)  # EOF once the process is gone
         proc.stdout.close()
