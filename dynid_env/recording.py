@@ -121,7 +121,7 @@ class Recording:
             raise ShapeError(f"expected t of shape (M,) with M >= 2 samples, got shape {t.shape}")
         if not np.all(np.isfinite(t)):
             row = int(np.flatnonzero(~np.isfinite(t))[0])
-            raise NonFiniteError(f"column 't' is {t[row]!r} at row {row}; every time stamp must be finite")
+            raise NonFiniteError(f"column 't' is {float(t[row])!r} at row {row}; every time stamp must be finite")
         self.t = t
         m = t.shape[0]
         q = np.asarray(self.q, dtype=float)
@@ -165,7 +165,7 @@ class Recording:
             row, col = (int(i) for i in np.argwhere(~finite)[0])
             bad_rows = np.flatnonzero(~finite.all(axis=1))
             shown = ", ".join(str(r) for r in bad_rows[:10]) + (" ..." if bad_rows.size > 10 else "")
-            raise NonFiniteError(f"column '{name}_{col + 1}' is {arr[row, col]!r} at row {row}; "
+            raise NonFiniteError(f"column '{name}_{col + 1}' is {float(arr[row, col])!r} at row {row}; "
                                  f"{bad_rows.size} row(s) hold NaN/inf in {name}: {shown}. "
                                  "Remove or interpolate those samples first.")
         return arr
@@ -175,8 +175,8 @@ class Recording:
         back = np.flatnonzero(dt <= 0)
         if back.size:
             k = int(back[0]) + 1
-            raise RecordingError(f"column 't' is not strictly increasing: row {k} has t={self.t[k]!r} "
-                                 f"after t={self.t[k - 1]!r} at row {k - 1}")
+            raise RecordingError(f"column 't' is not strictly increasing: row {k} has t={float(self.t[k])!r} "
+                                 f"after t={float(self.t[k - 1])!r} at row {k - 1}")
         period = float(np.median(dt))
         tol = self.sampling_tolerance
         off = np.flatnonzero(np.abs(dt - period) > tol * period)
@@ -306,7 +306,8 @@ class Recording:
     def load_csv(cls, path) -> "Recording":
         """Read a file written by :meth:`save_csv`.  For other CSV logs use :func:`load_foreign_csv`."""
         path = Path(path)
-        comments, header, table = _read_table(path, delimiter=",", comment="#")
+        comments, header, cells = _read_table(path, delimiter=",", comment="#")
+        table = cells.numeric(range(len(header)))
         if not comments or not comments[0].startswith(FORMAT):
             raise RecordingError(f"{path} does not start with '# {FORMAT} v{FORMAT_VERSION}'; "
                                  "for a controller log use load_foreign_csv(path, mapping)")
@@ -401,21 +402,34 @@ def _read_table(path: Path, *, delimiter: str | None, comment: str | None, skip_
     if dup:
         raise RecordingError(f"{path}: duplicate column name(s) {dup} in the header (line {body[0][0]})")
     width = len(header)
-    table = np.empty((len(rows) - 1, width))
-    for r, (row, (lineno, _)) in enumerate(zip(rows[1:], body[1:])):
+    data, lines = rows[1:], [lineno for lineno, _ in body[1:]]
+    for r, (row, lineno) in enumerate(zip(data, lines)):
         if len(row) != width:
             raise RecordingError(f"{path}: data row {r} (line {lineno}) has {len(row)} columns, the header has {width} "
                                  f"({', '.join(header)})")
-        for c, cell in enumerate(row):
-            cell = cell.strip()
-            try:
-                table[r, c] = float(cell) if cell else math.nan
-            except ValueError:
-                raise RecordingError(f"{path}: column {header[c]!r} holds {cell!r} at data row {r} (line {lineno}); "
-                                     "expected a number") from None
-    if table.shape[0] < 2:
-        raise RecordingError(f"{path} holds {table.shape[0]} data row(s); a recording needs at least 2")
-    return comments, header, table
+    if len(data) < 2:
+        raise RecordingError(f"{path} holds {len(data)} data row(s); a recording needs at least 2")
+    return comments, header, _Cells(path, header, data, lines)
+
+
+class _Cells:
+    """The string cells of a CSV; columns become floats only when asked for (a log may hold text columns)."""
+
+    def __init__(self, path, header, rows, lines):
+        self.path, self.header, self.rows, self.lines = path, header, rows, lines
+
+    def numeric(self, columns) -> np.ndarray:
+        """Float array of shape (rows, len(columns)); empty cells become NaN; text is an error naming the cell."""
+        out = np.empty((len(self.rows), len(columns)))
+        for c_out, c in enumerate(columns):
+            for r, row in enumerate(self.rows):
+                cell = row[c].strip()
+                try:
+                    out[r, c_out] = float(cell) if cell else math.nan
+                except ValueError:
+                    raise RecordingError(f"{self.path}: column {self.header[c]!r} holds {cell!r} at data row {r} "
+                                         f"(line {self.lines[r]}); expected a number") from None
+        return out
 
 
 def _check_table_finite(path, header, table) -> None:
@@ -529,7 +543,7 @@ def load_foreign_csv(path, mapping, *, sampling_tolerance: float = 0.5) -> Recor
             raise RecordingError(f"mapping needs a [{needed}] section")
     if "tau" not in spec and "tau_measured" not in spec:
         raise RecordingError("mapping needs a [tau] section (the measured joint torques)")
-    _, header, table = _read_table(path, delimiter=spec.get("delimiter"), comment=spec.get("comment", "#"),
+    _, header, cells = _read_table(path, delimiter=spec.get("delimiter"), comment=spec.get("comment", "#"),
                                    skip_rows=int(spec.get("skip_rows", 0)))
     time_spec = spec["time"]
     t_col = _columns("time", time_spec, header, None)
@@ -551,11 +565,12 @@ def load_foreign_csv(path, mapping, *, sampling_tolerance: float = 0.5) -> Recor
         scale = np.broadcast_to(np.asarray(sec.get("scale", 1.0), dtype=float), (n,))
         fields[field_name] = (cols, factor * scale)
         used += cols
-    sub_header = [header[i] for i in used]
-    _check_table_finite(path, sub_header, table[:, used])
+    table = cells.numeric(used)
+    _check_table_finite(path, [header[i] for i in used], table)
     t_factor = _unit_factor("time", time_spec, "time", None) * float(time_spec.get("scale", 1.0))
-    t_raw = table[:, t_col[0]] * t_factor
-    arrays = {name: table[:, cols] * factor for name, (cols, factor) in fields.items()}
+    t_raw = table[:, 0] * t_factor
+    pos = {c: i for i, c in enumerate(used)}
+    arrays = {name: table[:, [pos[c] for c in cols]] * factor for name, (cols, factor) in fields.items()}
     try:
         t0 = float(t_raw[0])
         meta = dict(spec.get("metadata", {}))

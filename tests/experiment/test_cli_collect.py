@@ -1,0 +1,56 @@
+"""`dynid collect`: trajectory JSON -> recording, progress on stderr, clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from experiment_helpers import excitation
+
+from dynid_env.cli import main
+from dynid_env.cli.collect import parse_noise
+from dynid_env.errors import InputError
+from dynid_env.recording import Recording
+
+
+def test_collect_writes_a_recording_with_progress(tmp_path, capsys):
+    traj = tmp_path / "traj.json"
+    excitation(2, 1.0).save_json(traj)
+    out = tmp_path / "rec.npz"
+    assert main(["collect", str(traj), "-o", str(out), "--periods", "2", "--noise", "paper", "--seed", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "period 1/2 done" in captured.err and "period 2/2 done" in captured.err
+    assert "wrote" in captured.out and "200 samples x 2 joints, 2 periods at 100 Hz" in captured.out
+    rec = Recording.load(out)
+    assert rec.metadata["noise"] == "paper" and rec.metadata["seed"] == 1
+    np.testing.assert_allclose(rec.metadata["torque_noise_std"], np.sqrt([5.0832, 0.0499]))
+
+
+def test_collect_csv_pid_and_rates(tmp_path, capsys):
+    traj = tmp_path / "traj.json"
+    excitation(2, 1.0).save_json(traj)
+    out = tmp_path / "rec.csv"
+    assert main(["collect", str(traj), "-o", str(out), "--controller", "pid", "--control-rate", "500",
+                 "--log-rate", "50", "--encoder-counts", "off", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+    rec = Recording.load(out)
+    assert rec.n_samples == 50 and rec.metadata["control_rate"] == 500.0
+
+
+def test_collect_errors_are_one_line(tmp_path, capsys):
+    assert main(["collect", str(tmp_path / "missing.json"), "-o", str(tmp_path / "r.npz")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no trajectory file" in err[0]
+    traj = tmp_path / "traj.json"
+    excitation(3, 1.0).save_json(traj)
+    assert main(["collect", str(traj), "-o", str(tmp_path / "r.npz")]) == 2
+    assert "3 joints" in capsys.readouterr().err
+
+
+def test_parse_noise():
+    assert parse_noise("off", 2) == [0.0, 0.0]
+    assert parse_noise("0.5", 3) == [0.5] * 3
+    assert parse_noise("1,2", 2) == [1.0, 2.0]
+    with pytest.raises(InputError):
+        parse_noise("1,2,3", 2)
+    with pytest.raises(InputError):
+        parse_noise("paper", 7)
