@@ -201,20 +201,20 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
                                   derivative="reference")
     trajs, recs, results, designs = {}, {}, {}, {}
     for i, (label, (crit, opts)) in enumerate(CRITERIA.items()):
-        # F1/F2 converge in few iterations; F3/F4's constraints need the full budget.
-        # F3/F4 start from the F2 optimum, which meets their F2 target (the paper
-        # takes omega2 from the F2 optimisation), so SLSQP starts feasible.
         if trajectories and label in trajectories:
             trajs[label] = trajectories[label]
             designs[label] = _criteria_of(pm, trajs[label], sigma2)
         else:
+            # F1/F2 converge in few iterations; F3/F4's constraints need the full budget.
+            # F3/F4 start from the F2 optimum, which meets their F2 target (the paper
+            # takes omega2 from the F2 optimisation), so SLSQP starts feasible.
             initial = trajs.get("F2") if label in ("F3", "F4") else None
             d = design_trajectory(pm, crit, options=opts, Sigma=sigma2, starts=starts, seed=seed, initial=initial,
                                   maxiter=100 if quick and label in ("F1", "F2") else 300)
             trajs[label] = d.trajectory
             designs[label] = {k: float(v) for k, v in d.criteria.items()}
         trajs[label].save_json(out / f"trajectory_{label}.json")
-        recs[label] = simulate_recording(d.trajectory, periods=periods, noise_std=noise_std, seed=seed + i,
+        recs[label] = simulate_recording(trajs[label], periods=periods, noise_std=noise_std, seed=seed + i,
                                          source=source, paper_model=pm)
         results[label] = identify(recs[label], pm, settings, "wls", sigma2=sigma2)
         results[label].save_json(out / f"result_{label}.json")

@@ -1,0 +1,71 @@
+"""`dynid identify` / `dynid validate` and the paper study, on synthetic recordings (fast)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dynid_env.cli import main
+from dynid_env.paper_identification import PAPER_TABLE4, random_trajectory, run_identification_study
+
+from identification_helpers import SIGMA2, paper_model, synthetic
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("recs")
+    pm = paper_model()
+    ident, _ = synthetic(seed=0, periods=3, model=pm)
+    val, _ = synthetic(seed=1, periods=1, traj_seed=5, model=pm)
+    noise, _ = synthetic(seed=2, periods=1, traj_seed=9, model=pm)
+    return {"ident": str(ident.save(d / "ident.npz")), "val": str(val.save(d / "val.npz")),
+            "noise": str(noise.save(d / "noise.npz")), "dir": d}
+
+
+def test_identify_then_validate(files, capsys):
+    out = files["dir"] / "result.json"
+    plots = files["dir"] / "plots"
+    rc = main(["identify", files["ident"], "--noise-from", files["noise"], "--period", "20", "-o", str(out),
+               "--plots", str(plots)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "| p1 |" in text and "wrote" in text
+    res = json.loads(out.read_text())
+    assert res["estimator"] == "wls" and res["processing"]["cutoff_hz"] == 5.0
+    np.testing.assert_allclose(res["sigma2_assumed"], SIGMA2, rtol=0.1)
+    assert (plots / "fit.png").stat().st_size > 10_000 and (plots / "noise.png").is_file()
+    rc = main(["validate", str(out), files["val"], "--json", "--plots", str(plots)])
+    assert rc == 0
+    v = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(v["rms"], np.sqrt(SIGMA2), rtol=0.08)
+    assert (plots / "validation.png").is_file()
+
+
+def test_identify_estimator_options_and_errors(files, capsys):
+    out = files["dir"] / "r_rls.json"
+    assert main(["identify", files["ident"], "--sigma2", "5.0832", "0.0499", "--estimator", "rls",
+                 "--option", "forgetting=1.0", "-o", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["estimator_options"] == {"forgetting": 1.0}
+    assert main(["identify", files["ident"], "--estimator", "wsl"]) == 2
+    err = capsys.readouterr().err
+    assert "wls" in err and "error" in err
+    assert main(["identify", files["ident"], "--estimator", "wls", "--option", "n_itr=2"]) == 2
+    assert "did you mean 'n_iter'" in capsys.readouterr().err
+    assert main(["validate", str(files["dir"] / "missing.json"), files["val"]]) == 2
+
+
+def test_study_writes_tables_and_figures(tmp_path):
+    pm = paper_model()
+    trajs = {k: random_trajectory(pm.limits, seed=i) for i, k in enumerate(("F1", "F2", "F3", "F4"))}
+    s = run_identification_study(tmp_path, source="model", periods=2, trajectories=trajs)
+    for name in ("table4", "table5", "table6"):
+        assert (tmp_path / f"{name}.md").is_file() and (tmp_path / f"{name}.csv").is_file()
+    for fig in ("figure4", "figure7", "figure8"):
+        assert (tmp_path / f"{fig}.png").stat().st_size > 10_000
+    t4 = (tmp_path / "table4.md").read_text()
+    assert "F4 paper p_b" in t4 and str(PAPER_TABLE4["F4"][0][0]) in t4
+    np.testing.assert_allclose(s["noise_sigma2"], SIGMA2, rtol=0.1)
+    for label in ("F1", "F2", "F3", "F4"):
+        assert np.all(np.abs(s["table4"][label]["z"]) < 4)
+    np.testing.assert_allclose(s["table6"]["validation_raw"], np.sqrt(SIGMA2), rtol=0.1)
+    assert len(s["table5"]) == 6
