@@ -103,9 +103,10 @@ class ProcessingSettings:
         return cls(**d)
 
     @classmethod
-    def paper(cls, period: float) -> "ProcessingSettings":
+    def paper(cls, period: float, *, skip_periods: int = 0) -> "ProcessingSettings":
         """The paper's processing: average, 2nd-order 5 Hz zero-phase Butterworth, reference derivatives."""
-        return cls(period=period, average=True, filter_order=2, cutoff_hz=5.0, derivative="reference")
+        return cls(period=period, average=True, skip_periods=skip_periods, filter_order=2, cutoff_hz=5.0,
+                   derivative="reference")
 
 
 @dataclass
