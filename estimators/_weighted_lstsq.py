@@ -43,15 +43,24 @@ def check_enough_rows(n_rows: int, n_params: int, where: str) -> None:
 def check_rank(Wn: np.ndarray, names, where: str):
     """SVD of ``Wn``; raise :class:`RankDeficientError` naming the null-space directions.
 
-    Returns ``(U, s, Vt)`` of the thin SVD for reuse.
+    The rank is judged on the column-equilibrated matrix (each column scaled to
+    unit norm), so parameters of very different magnitude (an inertia next to
+    a gravity term) do not look dependent.  Returns ``(U, s, Vt, norms)``: the
+    thin SVD of ``Wn / norms`` and the column norms, for :func:`solve_svd`.
     """
-    U, s, Vt = np.linalg.svd(Wn, full_matrices=False)
-    if s.size == 0 or s[0] == 0:
-        raise RankDeficientError(f"{where}: the observation matrix is zero; the trajectory excites nothing")
-    null = s < RANK_RTOL * s[0]
+    norms = np.linalg.norm(Wn, axis=0)
+    zero = np.flatnonzero(norms == 0)
+    if zero.size:
+        raise RankDeficientError(
+            f"{where}: the trajectory does not excite {', '.join(names[i] for i in zero)} at all (zero column); "
+            "use base parameters (dynid_env.base_parameters) or a richer excitation trajectory"
+        )
+    U, s_eq, Vt_eq = np.linalg.svd(Wn / norms, full_matrices=False)
+    null = s_eq < RANK_RTOL * s_eq[0]
     if null.any():
         parts = []
-        for v in Vt[null]:
+        for v in Vt_eq[null]:
+            v = v / norms  # back to the parameters' own units
             order = np.argsort(-np.abs(v))
             v = v / v[order[0]]
             terms = [f"{v[i]:+.3g}*{names[i]}" for i in order[:4] if abs(v[i]) > 1e-3]
@@ -61,14 +70,18 @@ def check_rank(Wn: np.ndarray, names, where: str):
             f"unidentifiable direction(s): {'; '.join(parts)}. Use base parameters "
             "(dynid_env.base_parameters) or a richer excitation trajectory"
         )
-    return U, s, Vt
+    return U, s_eq, Vt_eq, norms
+
+
+def solve_svd(U, s, Vt, norms, tn):
+    """``(theta, (Wn^T Wn)^{-1})`` from the equilibrated SVD of :func:`check_rank`."""
+    theta = (Vt.T @ ((U.T @ tn) / s)) / norms
+    inv = ((Vt.T / s**2) @ Vt) / np.outer(norms, norms)
+    return theta, inv
 
 
 def weighted_lstsq(W, tau, Sigma, names, where):
     """Solve the (weighted) LS problem; return ``(theta, inv_fisher)`` with ``inv_fisher = (W^T Σ^-1 W)^-1``."""
     check_enough_rows(W.shape[0], W.shape[1], where)
     Wn, tn = whiten(W, tau, Sigma)
-    U, s, Vt = check_rank(Wn, names, where)
-    theta = Vt.T @ ((U.T @ tn) / s)
-    inv_fisher = (Vt.T / s**2) @ Vt
-    return theta, inv_fisher
+    return solve_svd(*check_rank(Wn, names, where), tn)

@@ -33,7 +33,7 @@ import numpy as np
 from plugins.errors import ConvergenceError, InfeasibleError, InputError, ShapeError
 from plugins.estimator import Estimator
 
-from ._weighted_lstsq import check_enough_rows, check_rank, whiten
+from ._weighted_lstsq import check_enough_rows, check_rank, solve_svd, whiten
 
 _FRICTION = re.compile(r"^(F[VC]|f[vc]|F[vc])_?\d*$")
 _MASS = re.compile(r"^[Mm]_?\d+$")
@@ -143,16 +143,16 @@ class ConstrainedWLS(Estimator):
         names = data.param_names
         check_enough_rows(data.n_rows, data.n_params, "cwls")
         Wn, tn = whiten(data.W, data.tau, data.Sigma)
-        U, sv, Vt = check_rank(Wn, names, "cwls")
+        svd = check_rank(Wn, names, "cwls")
         A, lo, hi, labels = self.constraints(names)
         F = Wn.T @ Wn
         n = data.n_params
         # A convex QP whose unconstrained optimum is feasible has that optimum as its solution.
-        theta_u = Vt.T @ ((U.T @ tn) / sv)
+        theta_u, cov_u = solve_svd(*svd, tn)
         if A.shape[0] == 0 or np.all((A @ theta_u >= lo) & (A @ theta_u <= hi)):
             self.status_ = "unconstrained optimum feasible"
             self.active_constraints_ = []
-            self._finish(data, theta_u, (Vt.T / sv**2) @ Vt)
+            self._finish(data, theta_u, cov_u)
             return
         # Scale columns so OSQP sees a well-conditioned Hessian (parameters span decades).
         scale = 1.0 / np.linalg.norm(Wn, axis=0)

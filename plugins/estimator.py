@@ -20,7 +20,6 @@ This module is stdlib-only at import time (numpy is imported lazily) because
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -345,8 +344,3 @@ def per_joint_variance(residuals, n_dof: int, n_params: int):
     r = np.asarray(residuals, dtype=float).reshape(-1, n_dof)
     dof = max(r.shape[0] - n_params / n_dof, 1.0)
     return (r**2).sum(axis=0) / dof
-
-
-def _signature_is_keyword_only(cls) -> bool:  # used by the conformance checker
-    sig = inspect.signature(cls.__init__)
-    return all(p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD) for n, p in sig.parameters.items() if n != "self")
