@@ -298,7 +298,9 @@ class FourierTrajectory:
         if limits is not None:
             rec["limits"] = _as_limits(limits, self.n_dof).to_dict()
         if criteria is not None:
-            rec["criteria"] = {str(k): float(v) for k, v in criteria.items()}
+            # JSON has no inf: a non-finite value (e.g. an infeasible F4) is written as a string
+            rec["criteria"] = {str(k): (float(v) if math.isfinite(float(v)) else str(float(v)))
+                               for k, v in criteria.items()}
         if metadata is not None:
             rec["metadata"] = metadata
         return rec
