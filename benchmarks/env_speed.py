@@ -1,7 +1,9 @@
 """env.step() throughput of TorqueArm-v0 (planar2, PyBullet DIRECT) against a raw PyBullet loop.
 
 Both loops run in the same process, interleaved over several rounds, and the
-best round of each is reported, so machine load affects both alike.  The raw
+best round of each is reported.  Rates are steps per second of *CPU time* of
+this process (``time.process_time``), so other jobs on the machine do not
+distort them; wall-clock rates are printed too.  The raw
 loop does the least a torque controller must do per step: set the joint
 torques, step the simulation, read the joint states.  The env loop calls
 ``env.step(action)`` on ``gymnasium.make("dynid_env/TorqueArm-v0")`` (with
@@ -37,25 +39,25 @@ def raw_loop_rate(n_steps: int) -> float:
     client.setTimeStep(1e-3)
     client.setJointMotorControlArray(body, idx, p.VELOCITY_CONTROL, forces=[0.0, 0.0])
     tau = [0.1, 0.05]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_steps):
         p.setJointMotorControlArray(body, idx, p.TORQUE_CONTROL, forces=tau, physicsClientId=cid)
         p.stepSimulation(physicsClientId=cid)
         p.getJointStates(body, idx, physicsClientId=cid)
-    rate = n_steps / (time.perf_counter() - t0)
+    rates = n_steps / (time.process_time() - c0), n_steps / (time.perf_counter() - t0)
     client.disconnect()
-    return rate
+    return rates
 
 
-def env_rate(env, n_steps: int) -> float:
+def env_rate(env, n_steps: int) -> tuple[float, float]:
     action = np.array([0.1, 0.05])
     env.reset(seed=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_steps):
         _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             env.reset()
-    return n_steps / (time.perf_counter() - t0)
+    return n_steps / (time.process_time() - c0), n_steps / (time.perf_counter() - t0)
 
 
 def main(argv=None) -> int:
@@ -75,11 +77,12 @@ def main(argv=None) -> int:
         made.append(env_rate(env, args.steps))
         bare.append(env_rate(env.unwrapped, args.steps))
     env.close()
-    r, m, b = max(raw), max(made), max(bare)
+    (r, rw), (m, mw), (b, bw) = (max(x, key=lambda v: v[0]) for x in (raw, made, bare))
     print(f"planar2, PyBullet DIRECT, 1 kHz physics = control, {args.steps} steps x {args.rounds} rounds (best round)")
-    print(f"  raw PyBullet torque loop      {r:10.0f} steps/s")
-    print(f"  env.step() (gymnasium.make)   {m:10.0f} steps/s   {100 * m / r:5.1f} % of raw")
-    print(f"  env.unwrapped.step()          {b:10.0f} steps/s   {100 * b / r:5.1f} % of raw")
+    print("                                 CPU-time rate             wall-clock rate")
+    print(f"  raw PyBullet torque loop      {r:10.0f} steps/s            {rw:10.0f} steps/s")
+    print(f"  env.step() (gymnasium.make)   {m:10.0f} steps/s {100 * m / r:5.1f} %  {mw:10.0f} steps/s")
+    print(f"  env.unwrapped.step()          {b:10.0f} steps/s {100 * b / r:5.1f} %  {bw:10.0f} steps/s")
     ok = m >= 20_000 and m >= 0.2 * r
     print(f"  targets (>= 20000 steps/s and >= 20 % of raw): {'met' if ok else 'NOT met'}")
     return 0

@@ -38,8 +38,9 @@ Sensors
   per motor revolution behind a reduction ``gear_ratio`` give a joint
   resolution of :math:`2\pi / (\text{counts} \cdot \text{ratio})` rad; the
   reading is rounded to it, then ``position_noise_std`` (rad) Gaussian noise
-  is added.  ``encoder_counts="model"`` (default) takes the robot's
-  ``metadata["encoder_counts_per_rev"]`` if it has one (planar2: 4096 x 80).
+  is added.  ``encoder_counts="model"`` takes the robot's
+  ``metadata["encoder_counts_per_rev"]`` (planar2: 4096 counts behind 1:80).
+  Like every sensor imperfection, quantisation is off by default (ideal sensors).
 * **Velocity.**  ``velocity="simulator"`` (default) reports PyBullet's joint
   velocity, ``"encoder"`` the backward difference of the encoder reading,
   ``"none"`` no velocity (``state.dq is None``).
@@ -111,7 +112,8 @@ class PyBulletBackend(Backend):
     torque_noise_std, torque_bias : float or array of shape (n_dof,)
         Torque-sensor noise standard deviation and constant bias (N*m).
     encoder_counts : int, "model" or None
-        Motor-encoder counts per revolution; ``None`` disables quantisation.
+        Motor-encoder counts per revolution; ``"model"``: the robot's own;
+        ``None`` (default): no quantisation.
     gear_ratio : float or array (n_dof,), optional
         Overrides ``model.gear_ratio`` (1 if the model has none).
     position_noise_std : float or array (n_dof,)
@@ -161,7 +163,7 @@ class PyBulletBackend(Backend):
         if gear is None:
             gear = model.gear_ratio if getattr(model, "gear_ratio", None) is not None else 1.0
         self.gear_ratio = _per_joint(gear, n, "gear_ratio")
-        counts = options.get("encoder_counts", "model")
+        counts = options.get("encoder_counts")
         if counts == "model":
             counts = (getattr(model, "metadata", None) or {}).get("encoder_counts_per_rev")
         if counts is not None and not (float(counts) > 0):
@@ -205,8 +207,8 @@ class PyBulletBackend(Backend):
         self._step_sim = functools.partial(p.stepSimulation, physicsClientId=cid)
         self._get_states = functools.partial(p.getJointStates, self._body, self._idx, physicsClientId=cid)
         self._reset_joint = functools.partial(p.resetJointState, self._body, physicsClientId=cid)
-        self._q_l = [0.0] * n
-        self._dq_l = [0.0] * n
+        self._q_l = (0.0,) * n
+        self._dq_l = (0.0,) * n
         self._q_meas_prev = None
         self._t_steps = None  # None until reset
 
@@ -287,7 +289,7 @@ class PyBulletBackend(Backend):
             f_mean = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, dq_start)]
             self._set_torques(forces=[s - x for s, x in zip(sat, f_mean)])
             self._step_sim()
-            self._read()
+            self._q_l, self._dq_l, _, _ = zip(*self._get_states())  # = self._read(), inlined
         else:
             f_sum = [0.0] * self._n
             for _ in range(self._n_sub):
@@ -311,8 +313,8 @@ class PyBulletBackend(Backend):
             q_enc = [round(v * k) * r for v, k, r in zip(q_l, self._inv_resolution_l, self._resolution_l)]
         else:
             q_enc = q_l
-        buf = np.array(tau_sensor + q_enc + (dq_l if velocity == "simulator" else q_l) + tau_joint + q_l + dq_l
-                       + [(b - a) * inv_dt for a, b in zip(dq_start, dq_l)] + f_mean)
+        buf = np.array([*tau_sensor, *q_enc, *(dq_l if velocity == "simulator" else q_l), *tau_joint, *q_l, *dq_l,
+                        *[(b - a) * inv_dt for a, b in zip(dq_start, dq_l)], *f_mean])
         tau_meas, q_meas, dq_meas = buf[:n], buf[n:2 * n], buf[2 * n:3 * n]
         if self._has_bias:
             tau_meas += self.torque_bias
@@ -344,20 +346,21 @@ class PyBulletBackend(Backend):
 
     def _floats(self, x, name: str) -> list[float]:
         try:
-            values = x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
-        except (TypeError, ValueError) as exc:
+            values = x.tolist() if isinstance(x, np.ndarray) else list(x)
+            total = sum(values)  # one finiteness check: NaN and inf propagate through the sum
+        except TypeError as exc:
             raise ShapeError(f"expected {name} as {self._n} numbers, got {x!r}") from exc
-        if len(values) != self._n or (values and isinstance(values[0], list)):
+        if len(values) != self._n:
             raise ShapeError(f"expected {name} of shape ({self._n},), got {np.shape(x)}")
-        if not math.isfinite(sum(values)):  # one check; NaN and inf propagate through the sum
+        if not math.isfinite(total):
             for j, v in enumerate(values):
                 if not math.isfinite(v):
                     raise InputError(f"{name} must be finite; joint {j + 1} is {v!r}")
         return values
 
     def _read(self) -> None:
-        q, dq, _, _ = zip(*self._get_states())
-        self._q_l, self._dq_l = list(q), list(dq)
+        # tuples straight from zip: no list copies (this runs every physics step)
+        self._q_l, self._dq_l, _, _ = zip(*self._get_states())
 
     def _measure_dq(self, q_meas):
         if self.velocity_source == "none":

@@ -224,6 +224,7 @@ class TorqueArmEnv(gym.Env):
         # list copies for the per-step hot path
         self._state_lo_l = np.concatenate([q_lo, -dq_hi]).tolist()
         self._state_hi_l = np.concatenate([q_hi, dq_hi]).tolist()
+        self._n_state = 2 * n
         self._low_l = self.action_space.low.tolist()
         self._high_l = self.action_space.high.tolist()
         self._effort_l = effort.tolist()
@@ -271,33 +272,48 @@ class TorqueArmEnv(gym.Env):
         # numpy ufuncs (see benchmarks/env_speed.py).
         try:
             a = action.tolist() if isinstance(action, np.ndarray) else [float(v) for v in action]
+            total = sum(a)  # also rejects nested sequences (list + int raises TypeError)
         except (TypeError, ValueError) as exc:
-            raise ShapeError(f"expected an action of {self.n_dof} joint torques, got {action!r}") from exc
-        if len(a) != self.n_dof or (a and isinstance(a[0], list)):
+            raise ShapeError(f"expected an action of shape ({self.n_dof},) (joint torques), "
+                             f"got {np.shape(action) if isinstance(action, np.ndarray) else action!r}") from exc
+        if len(a) != self.n_dof:
             raise ShapeError(f"expected an action of shape ({self.n_dof},) (joint torques), got {np.shape(action)}")
-        if not math.isfinite(sum(a)):
+        if not math.isfinite(total):
             for j, v in enumerate(a):
                 if not math.isfinite(v):
                     raise NonFiniteError(f"action[{j}] (joint {j + 1}) is {v!r}; actions must be finite torques")
         clipped = False
-        for j, (v, lo, hi) in enumerate(zip(a, self._low_l, self._high_l)):
-            if v < lo or v > hi:
-                if self.out_of_box == "raise":
-                    raise InputError(f"action[{j}] = {v:g} is outside the action space [{lo:g}, {hi:g}] "
-                                     f"(joint {j + 1}); clip it or use out_of_box='clip'")
-                clipped = True
-                a[j] = lo if v < lo else hi
+        if not (all(map(_le, self._low_l, a)) and all(map(_le, a, self._high_l))):
+            for j, (v, lo, hi) in enumerate(zip(a, self._low_l, self._high_l)):
+                if v < lo or v > hi:
+                    if self.out_of_box == "raise":
+                        raise InputError(f"action[{j}] = {v:g} is outside the action space [{lo:g}, {hi:g}] "
+                                         f"(joint {j + 1}); clip it or use out_of_box='clip'")
+                    clipped = True
+                    a[j] = lo if v < lo else hi
         tau = [v * e for v, e in zip(a, self._effort_l)] if self.action_mode == "normalized" else a
         prev = self._state
         dq_prev = self._dq
         state = self.backend.step(tau)
         self._k += 1
-        dq = self._velocity(state)
+        # The common case (velocity measured, no reference) is written out here rather than
+        # through _velocity/_observation/_terminated/_info: each call costs ~2 % of a step.
+        dq = state.dq if state.dq is not None else self._velocity(state)
         self._state, self._dq = state, dq
-        obs = self._observation(state, dq)
+        if self.reference is None:
+            obs = np.concatenate((state.q, dq, state.tau_measured))
+        else:
+            obs = self._observation(state, dq)
         reward = self._reward(prev, dq_prev, state, dq, obs) if self.reward_kind != "none" else 0.0
-        terminated, reason = self._terminated(state, obs)
-        info = self._info(state, tau, clipped)
+        status = int(state.status)
+        x = obs[:self._n_state].tolist()
+        if status & _STOP_FLAGS or not (all(map(_le, self._state_lo_l, x)) and all(map(_le, x, self._state_hi_l))):
+            terminated, reason = self._terminated(state, obs)
+        else:
+            terminated, reason = False, None
+        info = {"t": float(state.t), "status": status, "action_clipped": clipped, "tau_commanded": np.array(tau)}
+        if state.truth is not None:
+            info["truth"] = state.truth  # a fresh dict of fresh arrays from every backend step
         if reason:
             info["termination_reason"] = reason
         return obs, reward, terminated, False, info
@@ -369,7 +385,7 @@ class TorqueArmEnv(gym.Env):
         info = {"t": float(state.t), "status": int(state.status), "action_clipped": clipped,
                 "tau_commanded": np.zeros(self.n_dof) if tau is None else np.array(tau)}
         if state.truth is not None:
-            info["truth"] = dict(state.truth)
+            info["truth"] = state.truth  # a fresh dict of fresh arrays from every backend step
         return info
 
     def __repr__(self) -> str:

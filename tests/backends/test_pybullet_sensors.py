@@ -42,9 +42,11 @@ def test_encoder_quantisation_from_counts_and_gear_ratio(planar2):
             counts = s.q / res
             np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
             assert np.all(np.abs(s.q - s.truth["q"]) <= res / 2 + 1e-15)
-    # the built-in planar2 declares its encoder: quantised by default
-    with PyBulletBackend(model=planar2) as b:
+    # the built-in planar2 declares its encoder; ideal sensors unless asked
+    with PyBulletBackend(model=planar2, encoder_counts="model") as b:
         assert b.encoder_counts == 4096 and np.allclose(b.gear_ratio, 80)
+    with PyBulletBackend(model=planar2) as b:
+        assert b.encoder_counts is None
 
 
 def test_position_noise_and_encoder_velocity(planar2):
