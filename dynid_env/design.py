@@ -260,6 +260,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     sigma_for = problem.Sigma if crit.needs_sigma else None
     form = crit.formulation(Sigma=sigma_for)
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
+    _check_identifiable(problem, np.random.default_rng([int(seed), 10_000]), start_scale)
     results = []
     for i in range(int(starts)):
         t0 = time.perf_counter()
@@ -290,6 +291,17 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
 
 
 # -- internals --------------------------------------------------------------------------
+def _check_identifiable(problem: DesignProblem, rng, start_scale) -> None:
+    """Fail early when W cannot have full column rank for any trajectory of this family."""
+    W = problem.observation_matrix(_random_start(problem, rng, start_scale), sign_eps=0.0)
+    rank = int(np.linalg.matrix_rank(W))
+    if rank < problem.n_params:
+        raise InfeasibleError(
+            f"the observation matrix has rank {rank} < {problem.n_params} parameters at a random trajectory: "
+            f"too few harmonics (N = {problem.n_harmonics}) or samples (M = {problem.n_samples}) for the "
+            f"parameters, or the model's parameters are not identifiable (use compute_base_parameters)")
+
+
 def _random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
     lo, hi = start_scale
     for _ in range(20):

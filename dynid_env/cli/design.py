@@ -1,0 +1,186 @@
+"""``dynid design``: optimise an excitation trajectory for a criterion under joint limits."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+EPILOG = """\
+examples:
+  dynid design                                   # planar2, F4 (cond s.t. F2 <= -75), the paper's setup
+  dynid design --criterion cond --starts 4 --out f1_design
+  dynid design --criterion cond_dopt --option omega2=-70
+  dynid design --criterion goal_attainment --option goal_cond=5 --option goal_dopt=-70
+  dynid design kuka_iiwa --criterion dopt --period 10 --rate 20 --acceleration-limit 5 --starts 1
+
+criteria (lower is better; `dynid plugins` lists installed ones):
+  armstrong 1/lambda_min(W^T W) | cond (F1) | gautier_khalil | presse_gautier | dopt (F2)
+  hadamard | goal_attainment (F3) | cond_dopt (F4)
+
+outputs in --out: trajectory.json (coefficients, limits, criterion values), trajectory.csv
+(t, q, dq, ddq per joint at --csv-rate), trajectory.png, summary.json (every start: all
+Table 1 criteria and F2, limit margins on the grid and the 10x grid, iterations, time).
+"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "design",
+        help="optimise a Fourier excitation trajectory for a design criterion",
+        description="Optimise the Fourier coefficients of a periodic excitation trajectory (q = dq = ddq = 0 at "
+                    "t0) so that a criterion of the observation matrix W is minimal, under joint position, "
+                    "velocity and acceleration limits, from several seeded random feasible starts.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("robot", nargs="?", default="planar2",
+                   help="built-in robot name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path [planar2]")
+    p.add_argument("--tip-link", help="last link of the chain, for branching URDFs")
+    p.add_argument("--model", choices=("auto", "paper", "base"), default="auto",
+                   help="parameter set: 'paper' = the paper's 9 planar2 parameters, 'base' = numerical base "
+                        "parameters of the URDF; 'auto' = paper for planar2, base otherwise [auto]")
+    p.add_argument("--criterion", "-c", default="cond_dopt",
+                   help="criterion name or alias F1..F4 [cond_dopt]")
+    p.add_argument("--option", "-o", action="append", default=[], metavar="KEY=VALUE",
+                   help="criterion hyperparameter, repeatable, e.g. omega2=-75, goal_cond=5 (numbers or None)")
+    p.add_argument("--harmonics", "-N", type=int, default=5, help="Fourier harmonics per joint N [5]")
+    p.add_argument("--period", "-T", type=float, default=20.0, help="period T in s (omega_f = 2 pi/T) [20]")
+    p.add_argument("--rate", type=float, default=100.0, help="sampling rate of W in Hz, M = T*rate [100]")
+    p.add_argument("--position-limit", metavar="RAD", help="symmetric |q| bound, one value or one per joint "
+                   "(comma separated); default: the robot's limits (planar2: 3.14)")
+    p.add_argument("--velocity-limit", metavar="RAD/S", help="|dq| bound(s) [robot's; planar2: 5.2]")
+    p.add_argument("--acceleration-limit", metavar="RAD/S2", help="|ddq| bound(s) [robot's; planar2: 4.5]")
+    p.add_argument("--sigma", metavar="VAR1,VAR2,...",
+                   help="per-joint torque noise variances (N^2 m^2) for statistical criteria; default: the "
+                        "paper's 5.0832,0.0499 for planar2, 1 for every joint otherwise")
+    p.add_argument("--starts", type=int, default=8, help="random feasible starts [8]")
+    p.add_argument("--seed", type=int, default=0, help="seed; start i uses default_rng([seed, i]) [0]")
+    p.add_argument("--maxiter", type=int, default=300, help="SLSQP iterations per stage [300]")
+    p.add_argument("--csv-rate", type=float, help="rate of the CSV samples for the controller, Hz [--rate]")
+    p.add_argument("--out", default="design_out", help="output folder [design_out]")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=run)
+
+
+def _floats(text, n, what):
+    from ..errors import InputError
+
+    if text is None:
+        return None
+    try:
+        vals = [float(v) for v in str(text).split(",")]
+    except ValueError as exc:
+        raise InputError(f"expected {what} as a number or comma-separated numbers, got {text!r}") from exc
+    if len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise InputError(f"expected 1 or {n} values for {what}, got {len(vals)}")
+    return vals
+
+
+def parse_options(items) -> dict:
+    """``["omega2=-75", "weight_cond=None"]`` -> ``{"omega2": -75.0, "weight_cond": None}``."""
+    from ..errors import InputError
+
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"expected --option KEY=VALUE, got {item!r}")
+        key, value = item.split("=", 1)
+        key, value = key.strip(), value.strip()
+        if value.lower() == "none":
+            out[key] = None
+            continue
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def build_setting(args):
+    """Model, limits and Sigma from the command-line arguments."""
+    import numpy as np
+
+    from ..robots import load_robot
+    from ..trajectory import TrajectoryLimits
+
+    robot = load_robot(args.robot, tip_link=args.tip_link)
+    kind = args.model
+    if kind == "auto":
+        kind = "paper" if args.robot == "planar2" else "base"
+    if kind == "paper":
+        from ..errors import InputError
+        from ..paper_model import Planar2PaperModel
+
+        if robot.n_dof != 2:
+            raise InputError(f"--model paper is the planar2 9-parameter model; {args.robot} has {robot.n_dof} joints")
+        model = Planar2PaperModel()
+    else:
+        from ..base_parameters import compute_base_parameters
+
+        model = compute_base_parameters(robot, seed=args.seed)
+    n = robot.n_dof
+    lim = robot.limits
+    lower, upper = np.array(lim.lower, float), np.array(lim.upper, float)
+    vel, acc = np.array(lim.velocity, float), np.array(lim.acceleration, float)
+    pos = _floats(args.position_limit, n, "--position-limit")
+    if pos is not None:
+        lower, upper = -np.abs(pos), np.abs(pos)
+    vel = np.array(_floats(args.velocity_limit, n, "--velocity-limit") or vel)
+    acc = np.array(_floats(args.acceleration_limit, n, "--acceleration-limit") or acc)
+    if args.robot == "planar2":
+        # the paper's bounds unless overridden
+        if pos is None:
+            lower, upper = -3.14 * np.ones(2), 3.14 * np.ones(2)
+        if args.velocity_limit is None:
+            vel = 5.2 * np.ones(2)
+        if args.acceleration_limit is None:
+            acc = 4.5 * np.ones(2)
+    limits = TrajectoryLimits(lower, upper, vel, acc)
+    sigma = _floats(args.sigma, n, "--sigma")
+    if sigma is None:
+        sigma = [5.0832, 0.0499] if args.robot == "planar2" else [1.0] * n
+    return robot, model, limits, np.asarray(sigma)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..design import design_trajectory
+    from ..trajectory_plot import plot_trajectory
+
+    robot, model, limits, sigma = build_setting(args)
+    options = parse_options(args.option)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(i, n, res):
+        if args.quiet:
+            return
+        bar = "#" * (i + 1) + "." * (n - i - 1)
+        print(f"[{bar}] start {i + 1}/{n}: "
+              f"value={res.value:.5g} cond={res.criteria['cond']:.4f} F2={res.criteria['dopt']:.4f} "
+              f"{'feasible' if res.feasible else 'INFEASIBLE'} {res.iterations} it {res.wall_time:.1f}s",
+              file=sys.stderr, flush=True)
+
+    result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
+                               period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
+                               seed=args.seed, maxiter=args.maxiter, progress=progress)
+    best = result.best
+    meta = {"robot": args.robot, "model": type(model).__name__, "criterion": result.criterion.name,
+            "options": result.criterion.options, "seed": args.seed, "start": best.index}
+    traj = result.trajectory
+    traj.save_json(out / "trajectory.json", limits=limits, criteria=best.criteria, metadata=meta)
+    traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
+    plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
+                    title=f"{args.robot}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
+                          f"F2 {best.criteria['dopt']:.3f})")
+    summary = {**result.to_dict(), "robot": args.robot, "model": type(model).__name__,
+               "files": ["trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"]}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=repr))
+    print(f"best start {best.index}: {result.criterion.name} = {best.value:.6g}, cond = {best.criteria['cond']:.4f}, "
+          f"F2 = {best.criteria['dopt']:.4f}, limit margin {best.grid['max_violation']:.1e} violation; "
+          f"{len(result.starts)} start(s) in {result.wall_time:.1f}s -> {out}/")
+    return 0

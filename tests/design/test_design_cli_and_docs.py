@@ -1,0 +1,70 @@
+"""`dynid design` end to end, the docs example, and the paper study in quick mode."""
+
+import json
+import runpy
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dynid_env.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_cli_design_writes_every_output(tmp_path, capsys):
+    out = tmp_path / "d"
+    rc = main(["design", "--criterion", "F4", "--option", "omega2=-70", "--rate", "10", "--sigma", "0.50832,0.00499",
+               "--starts", "2", "--seed", "1", "--maxiter", "80", "--csv-rate", "50", "--out", str(out)])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "start 1/2" in err and "start 2/2" in err
+    for name in ("trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"):
+        assert (out / name).is_file()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["criterion"] == "cond_dopt" and summary["options"]["omega2"] == -70.0
+    assert len(summary["starts"]) == 2
+    start = summary["starts"][summary["best_index"]]
+    assert set(start["criteria"]) >= {"armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard"}
+    assert start["criteria"]["dopt"] <= -70.0
+    assert start["limits_grid"]["max_violation"] <= 1e-6
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[2] == "t,q1,q2,dq1,dq2,ddq1,ddq2" and len(lines) == 3 + 1000
+
+
+def test_cli_design_errors_are_one_line(tmp_path, capsys):
+    assert main(["design", "--criterion", "cnd", "--rate", "10", "--out", str(tmp_path)]) == 2
+    assert "did you mean 'cond'" in capsys.readouterr().err
+    assert main(["design", "--harmonics", "1", "--rate", "10", "--out", str(tmp_path)]) == 2
+    assert "too few harmonics" in capsys.readouterr().err
+    assert main(["design", "--option", "omega3=1", "--rate", "10", "--out", str(tmp_path)]) == 2
+    assert "did you mean 'omega2'" in capsys.readouterr().err
+
+
+def test_cli_design_help_explains_options():
+    out = subprocess.run([sys.executable, "-m", "dynid_env.cli", "design", "--help"], capture_output=True,
+                         text=True, cwd=ROOT, check=True).stdout
+    for flag in ("--criterion", "--option", "--harmonics", "--period", "--rate", "--velocity-limit", "--sigma",
+                 "--starts", "--seed", "--out", "summary.json"):
+        assert flag in out
+
+
+def test_docs_example_runs(tmp_path):
+    mod = runpy.run_path(str(ROOT / "docs" / "examples" / "design_quickstart.py"))
+    crit = mod["main"](tmp_path)
+    assert crit["dopt"] <= -72.0
+    assert (tmp_path / "f4.csv").is_file()
+
+
+@pytest.mark.slow
+def test_paper_study_quick(tmp_path):
+    from dynid_env.paper_design import run_design_study
+
+    summary = run_design_study(tmp_path, starts=1, quick=True)
+    for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "figure5_cond_vs_points.png",
+                 "figure6_f4_trajectory.png", "summary.json"):
+        assert (tmp_path / name).is_file()
+    assert "| median |" in (tmp_path / "table2.md").read_text()
+    assert summary["worst_constraints"]["boundary_residual"] <= 1e-9
+    assert summary["medians"]["F4 dopt (every start)"] <= -75.0
