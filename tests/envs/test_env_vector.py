@@ -30,7 +30,9 @@ def test_sync_vector_env():
 def test_async_vector_env_matches_sync():
     kwargs = dict(num_envs=2, backend_options={"torque_noise_std": 0.3})
     sync = gym.make_vec("dynid_env/TorqueArm-v0", vectorization_mode="sync", **kwargs)
-    asyn = gym.make_vec("dynid_env/TorqueArm-v0", vectorization_mode="async", **kwargs)
+    # "spawn": a fresh interpreter per worker, safe whatever threads earlier tests left running
+    asyn = gym.make_vec("dynid_env/TorqueArm-v0", vectorization_mode="async", vector_kwargs={"context": "spawn"},
+                        **kwargs)
     try:
         np.testing.assert_array_equal(_roll(sync)[0], _roll(asyn)[0])
     finally:
