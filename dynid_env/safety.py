@@ -78,7 +78,7 @@ import numpy as np
 from plugins.backend import Backend, BackendState, Status
 
 from .errors import (BackendError, BackendTimeoutError, DynIdError, InputError, ProtocolError, SafetyStop,
-                     ShapeError)
+                     ShapeError, UnsafeCommandError)
 from .input_checks import as_float_array, reject_unknown
 
 __all__ = ["SafetySupervisor", "SafetyEvent", "TrajectoryCheck", "check_trajectory", "STOP_REASONS"]
@@ -590,24 +590,28 @@ class SafetySupervisor(Backend):
         BackendError
             ``step()`` before the first :meth:`reset`.
         """
+        # The hot path works on Python floats: for a handful of joints this is several
+        # times cheaper than numpy on tiny arrays (the env's step budget is tens of µs).
+        n = self._n
+        try:
+            cmd = tau.tolist() if isinstance(tau, np.ndarray) else [float(v) for v in tau]
+            total = sum(cmd)  # also rejects nested sequences and 0-d arrays (TypeError)
+            bad = None if len(cmd) == n else f"expected a command of shape ({n},), got {np.shape(tau)}"
+        except (TypeError, ValueError):
+            bad = f"expected a command of {n} numbers, got {tau!r}"
+        bad_reason = "bad_command"
+        if bad is None and not math.isfinite(total):
+            j = next(j for j, v in enumerate(cmd) if not math.isfinite(v))
+            bad, bad_reason = f"commanded torque of joint {j + 1} is {cmd[j]!r}", "nan_command"
         if self.stop_reason is not None:
+            if bad is not None:  # the Backend contract: a bad command is an InputError, stopped or not
+                raise UnsafeCommandError(f"{bad} (and the supervisor is stopped)", reason="stopped")
             raise SafetyStop(f"the safety supervisor stopped the arm ({self.stop_reason}: {self._stop_message}); "
                              "call reset() before stepping again", reason="stopped")
         if self._state is None:
             raise BackendError("step() called before reset(); call reset(q0) first")
-        # The hot path works on Python floats: for a handful of joints this is several
-        # times cheaper than numpy on tiny arrays (the env's step budget is tens of µs).
-        n = self.n_dof
-        try:
-            cmd = tau.tolist() if isinstance(tau, np.ndarray) else [float(v) for v in tau]
-            total = sum(cmd)  # also rejects nested sequences and 0-d arrays (TypeError)
-        except (TypeError, ValueError):
-            self._stop("bad_command", f"expected a command of {n} numbers, got {tau!r}")
-        if len(cmd) != n:
-            self._stop("bad_command", f"expected a command of shape ({n},), got {np.shape(tau)}")
-        if not math.isfinite(total):
-            j = next(j for j, v in enumerate(cmd) if not math.isfinite(v))
-            self._stop("nan_command", f"commanded torque of joint {j + 1} is {cmd[j]!r}")
+        if bad is not None:
+            self._stop(bad_reason, bad, error=UnsafeCommandError)
         effort = self._effort_l
         clamped = not all(map(_le, map(abs, cmd), effort))
         if clamped:
@@ -730,14 +734,14 @@ class SafetySupervisor(Backend):
                                              f"{self.velocity_margin[j]:g} rad/s, at t = {t:.6g} s")
 
     # -- stopping -------------------------------------------------------------------------------
-    def _stop(self, reason: str, detail: str, *, cause: BaseException | None = None):
+    def _stop(self, reason: str, detail: str, *, cause: BaseException | None = None, error=SafetyStop):
         """Make the arm safe, record why, and raise SafetyStop (never returns)."""
         t = float(self._safe.t) if self._safe is not None else 0.0
         action = self._stop_action(reason)
         self.stop_reason = reason
         self._stop_message = detail
         self.events.append(SafetyEvent(t, reason, f"{detail}; {action}"))
-        exc = SafetyStop(f"safety stop ({reason}) after t = {t:.6g} s: {detail}. {action[0].upper()}{action[1:]}. "
+        exc = error(f"safety stop ({reason}) after t = {t:.6g} s: {detail}. {action[0].upper()}{action[1:]}. "
                          "The partial recording is kept; call reset() to start again.", reason=reason)
         exc.t = t
         exc.detail = detail

@@ -108,4 +108,9 @@ class BackendTimeoutError(BackendError, TimeoutError):
     """A backend waited longer than its timeout (lost packets, dead controller)."""
 
 
+# -- safety supervisor (dynid_env.safety) ------------------------------------------------
+class UnsafeCommandError(SafetyStop, InputError):
+    """The supervisor stopped on a NaN or malformed command; also an InputError, as the Backend contract asks."""
+
+
 __all__ = [name for name, obj in dict(globals()).items() if isinstance(obj, type) and issubclass(obj, Exception)]
