@@ -41,11 +41,13 @@ How it stops
 arm to the last safe position for ``hold_time`` seconds with a bounded PD
 law,
 
-.. math:: \tau = \mathrm{clip}\big(\hat M(q)\,(k_p (q_s - q) - k_d \dot q) + \hat g(q),
+.. math:: \tau = \mathrm{clip}\big(\hat M(q_s)\,(k_p (q_s - q) - k_d \dot q) + \hat g(q_s),
           \; \pm\,\rho\,\tau_{max}\big),
 
-(:math:`\hat M = I`, :math:`\hat g = 0` without a model; :math:`\rho` is
-``hold_torque_fraction``).  Holding needs trustworthy measurements and a
+where :math:`q_s` is the last safe position, :math:`\hat M` and the gravity
+torque :math:`\hat g` come from the model, evaluated once at :math:`q_s`
+(:math:`\hat M = I`, :math:`\hat g = 0` without a model), and :math:`\rho`
+is ``hold_torque_fraction``.  Holding needs trustworthy measurements and a
 working backend: after NaN, stale or out-of-order data or a drive fault the
 supervisor commands zero torque instead, and after a backend error it sends
 nothing more (the backend needs a reset).  Then, if the wrapped backend
@@ -630,7 +632,7 @@ class SafetySupervisor(Backend):
         except KeyboardInterrupt as exc:
             self._stop("interrupted", "KeyboardInterrupt during the backend step", cause=exc)
         except DynIdError as exc:
-            self._stop(_classify(exc), f"{type(exc).__name__}: {exc}", cause=exc)
+            self._stop(_classify(exc), f"{type(exc).__name__}: {exc}", cause=exc, backend_ok=False)
         elapsed = time.monotonic() - start
         if elapsed > self.max_step_seconds:
             self.max_step_seconds = elapsed
@@ -734,23 +736,24 @@ class SafetySupervisor(Backend):
                                              f"{self.velocity_margin[j]:g} rad/s, at t = {t:.6g} s")
 
     # -- stopping -------------------------------------------------------------------------------
-    def _stop(self, reason: str, detail: str, *, cause: BaseException | None = None, error=SafetyStop):
+    def _stop(self, reason: str, detail: str, *, cause: BaseException | None = None, error=SafetyStop,
+              backend_ok: bool = True):
         """Make the arm safe, record why, and raise SafetyStop (never returns)."""
         t = float(self._safe.t) if self._safe is not None else 0.0
-        action = self._stop_action(reason)
+        action = self._stop_action(reason, backend_ok)
         self.stop_reason = reason
         self._stop_message = detail
         self.events.append(SafetyEvent(t, reason, f"{detail}; {action}"))
         exc = error(f"safety stop ({reason}) after t = {t:.6g} s: {detail}. {action[0].upper()}{action[1:]}. "
-                         "The partial recording is kept; call reset() to start again.", reason=reason)
+                         "Call reset() to start again.", reason=reason)
         exc.t = t
         exc.detail = detail
         raise exc from cause
 
-    def _stop_action(self, reason: str) -> str:
+    def _stop_action(self, reason: str, backend_ok: bool) -> str:
         """Apply the stop action suited to ``reason``; returns what was done, for the record."""
         done = []
-        usable = reason in _TRUSTED or reason in _ZERO_ONLY
+        usable = backend_ok and (reason in _TRUSTED or reason in _ZERO_ONLY)
         if usable:
             mode = self.on_stop if reason in _TRUSTED and self._safe is not None else "zero"
             try:
@@ -781,7 +784,17 @@ class SafetySupervisor(Backend):
         n_steps = max(1, int(math.ceil(self.hold_time / self.control_dt)))
         deadline = time.monotonic() + self.hold_time + self.step_timeout
         theta = self.theta if self.theta is not None else getattr(self.model, "theta", None)
-        use_model = self.model is not None and theta is not None and hasattr(self.model, "mass_matrix")
+        M_hold, g_hold = np.eye(self.n_dof), np.zeros(self.n_dof)
+        if self.model is not None and theta is not None and hasattr(self.model, "mass_matrix"):
+            # Inertia and gravity are evaluated once, at the hold position: a model call
+            # costs milliseconds, far more than a 1 kHz control period, and the PD term
+            # absorbs the change of gravity over the short braking distance.
+            z = np.zeros((1, self.n_dof))
+            try:
+                M_hold = np.asarray(self.model.mass_matrix(q_hold[None], theta), dtype=float)[0]
+                g_hold = np.asarray(self.model.inverse_dynamics(q_hold[None], z, z, theta), dtype=float)[0]
+            except DynIdError:
+                M_hold, g_hold = np.eye(self.n_dof), np.zeros(self.n_dof)
         q_prev = None
         for k in range(n_steps):
             q = np.asarray(state.q, dtype=float)
@@ -790,13 +803,7 @@ class SafetySupervisor(Backend):
             if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
                 self.backend.step(np.zeros(self.n_dof))
                 return f"held for {k} step(s), then commanded zero torque (non-finite state while holding)"
-            a = self.hold_kp * (q_hold - q) - self.hold_kd * dq
-            if use_model:
-                z = np.zeros((1, self.n_dof))
-                tau = (self.model.mass_matrix(q[None], theta)[0] @ a
-                       + self.model.inverse_dynamics(q[None], z, z, theta)[0])
-            else:
-                tau = a
+            tau = M_hold @ (self.hold_kp * (q_hold - q) - self.hold_kd * dq) + g_hold
             tau = np.clip(np.nan_to_num(tau), -bound, bound)
             q_prev = q
             state = self.backend.step(tau)
