@@ -184,6 +184,8 @@ class PyBulletBackend(Backend):
         # list copies for the per-step hot path (see step())
         self._effort_l = self._effort.tolist()
         self._lower_l, self._upper_l, self._vmax_l = self._lower.tolist(), self._upper.tolist(), self._vmax.tolist()
+        self._state_lo = tuple(self._lower_l + (-self._vmax).tolist())
+        self._state_hi = tuple(self._upper_l + self._vmax_l)
         self._fv_l, self._fc_l = self._fv.tolist(), self._fc.tolist()
         if self._resolution is not None:
             self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
@@ -273,12 +275,19 @@ class PyBulletBackend(Backend):
         return state
 
     def step(self, tau) -> BackendState:
+        return self.step_floats(self._floats(tau, "tau"))
+
+    def step_floats(self, tau: list[float]) -> BackendState:
+        """:meth:`step` without input checks, for callers holding a list of ``n_dof`` finite floats.
+
+        :class:`~dynid_env.envs.torque_arm.TorqueArmEnv` validates actions itself and calls this
+        (when a backend offers it) to avoid checking twice per step.
+        """
         # The hot path works on Python floats: for a handful of joints, list
         # arithmetic is several times faster than numpy ufuncs on tiny arrays
         # (env.step() must stay within a small factor of a raw PyBullet loop).
         if self._t_steps is None:
             raise BackendError("step() called before reset(); call reset(q0) first")
-        tau = self._floats(tau, "tau")
         effort = self._effort_l
         sat = [e if x > e else (-e if x < -e else x) for x, e in zip(tau, effort)]
         status = 1 if sat != tau else 0  # Status.TORQUE_SATURATED
@@ -370,7 +379,11 @@ class PyBulletBackend(Backend):
 
     def _limit_status(self) -> int:
         q, dq = self._q_l, self._dq_l
-        # map() keeps the comparisons in C; this runs every control step
+        # One pass over (q, dq) against stacked bounds, the comparisons in C (this runs every step);
+        # only a breach pays for telling position from velocity.
+        x = q + dq
+        if all(map(_lt, self._state_lo, x)) and all(map(_le, x, self._state_hi)):
+            return 0
         status = 0 if all(map(_lt, self._lower_l, q)) and all(map(_lt, q, self._upper_l)) else 2  # POSITION_LIMIT
         if not all(map(_le, map(abs, dq), self._vmax_l)):
             status |= 4  # Status.VELOCITY_LIMIT

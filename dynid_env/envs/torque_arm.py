@@ -140,6 +140,8 @@ class TorqueArmEnv(gym.Env):
         self.backend = self._make_backend(options.get("backend", "pybullet"), robot, options.get("tip_link"),
                                           dict(options.get("backend_options") or {}))
         self.model = getattr(self.backend, "model", None)
+        # actions are validated here, so use a backend's unchecked fast path if it has one
+        self._backend_step = getattr(self.backend, "step_floats", self.backend.step)
         n = self.n_dof = self.backend.n_dof
         self.dt = self.backend.control_dt
         if self.reference is not None:
@@ -294,7 +296,7 @@ class TorqueArmEnv(gym.Env):
         tau = [v * e for v, e in zip(a, self._effort_l)] if self.action_mode == "normalized" else a
         prev = self._state
         dq_prev = self._dq
-        state = self.backend.step(tau)
+        state = self._backend_step(tau)
         self._k += 1
         # The common case (velocity measured, no reference) is written out here rather than
         # through _velocity/_observation/_terminated/_info: each call costs ~2 % of a step.
