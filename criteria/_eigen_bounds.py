@@ -41,9 +41,11 @@ def bound_jacobian(W: np.ndarray, n_aux: int, i_alpha: int, i_beta: int):
     lam = np.maximum(lam, 1e-300)
     WV = W @ V  # columns W v_i
     nb = V.shape[1]
-    left = np.vstack([-(2.0 / lam)[:, None] * WV.T, (2.0 / lam)[:, None] * WV.T])
-    right = np.vstack([V.T, V.T])
+    left = (2.0 / lam)[:, None] * WV.T
+    # rows 0..nb-1 are alpha - log lambda_i (coefficient -1), rows nb.. are log lambda_i - beta (+1)
+    index = np.concatenate([np.arange(nb), np.arange(nb)])
+    coef = np.concatenate([-np.ones(nb), np.ones(nb)])
     Ja = np.zeros((2 * nb, n_aux))
     Ja[:nb, i_alpha] = 1.0
     Ja[nb:, i_beta] = -1.0
-    return RankOneRows(left, right), Ja
+    return RankOneRows(left, V.T, index=index, coef=coef), Ja

@@ -46,7 +46,7 @@ __all__ = ["design_trajectory", "DesignResult", "DesignStart", "resolve_criterio
 #: Criteria reported for every optimum (the paper's Table 1 rows with default weights, F2 included).
 TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard")
 
-DEFAULT_SIGN_EPS = (0.01, 0.001)
+DEFAULT_SIGN_EPS = (0.01, 0.003)
 import os as _os
 _DEBUG = bool(_os.environ.get("DYNID_DESIGN_DEBUG"))
 _SCREEN_PENALTY = float(_os.environ.get("DYNID_SCREEN_PENALTY", "0.1"))

@@ -235,14 +235,27 @@ class DesignProblem:
             return np.vstack(parts) if parts else np.zeros((0, self.n_z))
         shape = D.shape[1:]  # (M, n, N_b)
         if isinstance(J, RankOneRows):
-            L = np.asarray(J.left).reshape((-1,) + shape[:2])       # (b, M, n)
-            R = np.asarray(J.right)                                  # (b, N_b)
-            nb = R.shape[1]
-            DR = (D.reshape(-1, nb) @ R.T).reshape(D.shape[:3] + (R.shape[0],))  # (3n, M, n, b): one BLAS call
-            h = (DR * L.transpose(1, 2, 0)[None]).sum(axis=2).transpose(2, 0, 1)
-        else:
-            h = self._dense_h(np.asarray(J).reshape((-1,) + shape), D)
+            L = J.left.reshape((-1,) + shape[:2])                    # (u, M, n)
+            R = J.right                                              # (u, N_b)
+            s3, m, n, nb = D.shape
+            DR = (D.reshape(-1, nb) @ R.T).reshape(s3, m, n, R.shape[0])  # (3n, M, n, u): one BLAS call
+            Lt = np.ascontiguousarray(L.transpose(1, 2, 0))          # (M, n, u)
+            h = DR[:, :, 0, :] * Lt[None, :, 0, :]
+            for r in range(1, n):
+                h += DR[:, :, r, :] * Lt[None, :, r, :]
+            unique = self._to_z_last(h)                              # (u, n_z)
+            return unique[J.index] * J.coef[:, None]
+        h = self._dense_h(np.asarray(J).reshape((-1,) + shape), D)
         return self._to_z(h)
+
+    def _to_z_last(self, h) -> np.ndarray:
+        """Like :meth:`_to_z` for ``h`` laid out (3n, M, b)."""
+        n = self.n_dof
+        out = np.empty((h.shape[2], self.n_z))
+        for j in range(n):
+            sl = slice(j * self.nz_joint, (j + 1) * self.nz_joint)
+            out[:, sl] = sum(h[k * n + j].T @ self.P[j][k] for k in range(3))
+        return out
 
     def _to_z(self, h) -> np.ndarray:
         """Map per-sample state sensitivities ``h`` (b, 3n, M) to ``dz`` (b, n_z)."""

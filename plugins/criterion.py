@@ -95,24 +95,32 @@ class Criterion:
 
 
 class RankOneRows:
-    """A stack of rank-one matrices ``J[i] = outer(left[i], right[i])``.
+    """A stack of rank-one matrices ``J[i] = coef[i] * outer(left[index[i]], right[index[i]])``.
 
-    ``left`` has shape ``(n, rows)``, ``right`` ``(n, N_b)``.  A formulation may
-    return it instead of a dense ``(n, rows, N_b)`` Jacobian; the optimizer
-    then chains it through dW/dz without forming the dense array (eigenvalue
-    gradients ``2 W v_i v_i^T`` are of this form).
+    ``left`` has shape ``(n_unique, rows)``, ``right`` ``(n_unique, N_b)``;
+    ``index`` (default ``range(n_unique)``) and ``coef`` (default 1) let several
+    output rows share one direction (the upper and lower eigenvalue bounds of
+    an epigraph differ only in sign).  A formulation may return it instead of a
+    dense ``(n, rows, N_b)`` Jacobian; the optimizer then chains it through
+    dW/dz once per unique direction, without forming the dense array.
     """
 
-    def __init__(self, left, right) -> None:
-        self.left, self.right = left, right
+    def __init__(self, left, right, *, index=None, coef=None) -> None:
+        import numpy as np
+
+        self.left, self.right = np.asarray(left, dtype=float), np.asarray(right, dtype=float)
+        n = self.left.shape[0]
+        self.index = np.arange(n) if index is None else np.asarray(index, dtype=int)
+        self.coef = np.ones(self.index.shape[0]) if coef is None else np.asarray(coef, dtype=float)
 
     def dense(self):
         import numpy as np
 
-        return np.einsum("ir,ic->irc", np.asarray(self.left), np.asarray(self.right))
+        unique = np.einsum("ir,ic->irc", self.left, self.right)
+        return unique[self.index] * self.coef[:, None, None]
 
     def __len__(self) -> int:
-        return len(self.left)
+        return int(self.index.shape[0])
 
 
 class Formulation:
