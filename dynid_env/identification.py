@@ -107,7 +107,8 @@ def build_data(model, processed, sigma2=None) -> IdentificationData:
         t_parts.append(p.t - p.t[0] + offset)
         offset = t_parts[-1][-1] + dt
     t = np.concatenate(t_parts)
-    Y = model.regressor(q, dq, ddq)
+    # Each recording's regressor gets the low-pass its torque got (parallel filtering).
+    Y = np.concatenate([p.filter_like_torque(model.regressor(p.q, p.dq, p.ddq)) for p in items], axis=0)
     m = q.shape[0]
     return IdentificationData(W=Y.reshape(m * n, -1), tau=tau.reshape(-1), Sigma=expand_sigma(sigma2, m, n),
                               param_names=tuple(model.param_names), n_dof=n, model=model, t=t, q=q, dq=dq,

@@ -57,6 +57,13 @@ class ProcessingSettings:
         Low-pass cut-off (the paper: 5 Hz); None disables filtering.
     filter_torque, filter_position : bool, default True
         Which signals the low-pass is applied to.
+    filter_regressor : bool, default True
+        "Parallel filtering": when the torque is filtered, apply the same
+        zero-phase low-pass to every regressor column (in
+        :func:`dynid_env.identification.build_data`), so that the filtered
+        torque equals the filtered regressor times theta exactly.  Without it
+        the smeared Coulomb jumps in the torque meet sharp ``sgn(dq)`` columns,
+        a bias measured at 2-2.5 std on planar2's joint-2 Coulomb term.
     derivative : {"reference", "numerical", "fft"}, default "reference"
     savgol_window : int or None
         Savitzky-Golay window (odd, samples) for ``"numerical"``; None = central differences.
@@ -72,6 +79,7 @@ class ProcessingSettings:
     cutoff_hz: float | None = 5.0
     filter_torque: bool = True
     filter_position: bool = True
+    filter_regressor: bool = True
     derivative: str = "reference"
     savgol_window: int | None = None
     savgol_order: int = 4
@@ -144,6 +152,23 @@ class ProcessedData:
     @property
     def n_dof(self) -> int:
         return self.q.shape[1]
+
+    def filter_like_torque(self, x) -> np.ndarray:
+        """Apply the torque's low-pass to ``x`` (M, ...) along time (identity if the torque was not filtered).
+
+        Used for parallel filtering of the regressor.  After decimation the
+        filter runs at the decimated rate (same cut-off).
+        """
+        s = self.settings
+        x = np.asarray(x, dtype=float)
+        if s.cutoff_hz is None or not s.filter_torque or not s.filter_regressor or self.t.size < 2:
+            return x
+        fs = 1.0 / float(np.mean(np.diff(self.t)))
+        if s.cutoff_hz >= 0.5 * fs:
+            return x
+        shape = x.shape
+        y = lowpass(x.reshape(shape[0], -1), fs, s.cutoff_hz, s.filter_order, periodic=bool(s.average))
+        return y.reshape(shape)
 
 
 def _sample_rate(t: np.ndarray) -> float:

@@ -24,8 +24,9 @@ reference [13] notes):
 
 * :math:`q_0, \dot q_0` from the first sample (``dq`` if given, else a finite difference);
 * :math:`\theta_0` = ``theta0`` if given, else ordinary least squares on the
-  first ``init_fraction`` of the samples (the usual practice: a rough batch
-  estimate, then the filter refines it online);
+  first ``init_fraction`` (25 %) of the samples (the usual practice: a rough
+  batch estimate, then the filter refines it online; too short a window leaves
+  a wild start that the bilinear measurement model does not recover from);
 * :math:`P_0 = \operatorname{diag}(r_q, 100\,r_q/dt^2, (p0_{rel}|\theta_0| + p0_{abs})^2)`.
 
 Tuning: measurement variance ``r_q`` (rad², default 1e-10: encoder-grade);
@@ -60,6 +61,12 @@ the inverse dynamic model evaluated on the filtered state (bilinear in state
 and parameters, hence an EKF; Jacobian: :math:`\partial\tau/\partial\theta = Y`,
 the state part by finite differences in one batched regressor call).  The
 noise is independent of the state, so there is no errors-in-variables bias.
+When the data carry processed kinematics (``dq``, ``ddq``), the torque model is
+expanded about them, :math:`\tau_k = (W_k + \sum_i \partial Y/\partial x_i\,(x_i - x^p_{k,i}))\theta`,
+with :math:`W_k` the data's own (parallel-filtered) regressor row: the filter
+then models the torque it is actually given, and the Coulomb regime comes from
+the processed velocity (measured: without this the joint-2 Coulomb z-scores
+scattered with std 4-11 over seeds; with it about 1).
 Initialisation as above, plus :math:`\ddot q_0` from ``data.ddq`` (or zero).
 """
 
@@ -82,7 +89,10 @@ class ExtendedKalmanFilter(Estimator):
     ----------
     theta0 : array_like or None
         Initial parameters; None = OLS on the first ``init_fraction`` of the samples.
-    init_fraction : float, default 0.1
+    init_fraction : float, default 0.25
+        Share of the samples for the initial OLS.  Measured on PyBullet planar2
+        (7 averaged periods, paper noise): 0.1 left the joint-2 friction 27-80
+        std off, 0.25-0.3 within 2 std; from the truth, within 2 std.
     p0_rel, p0_abs : float, default 1.0, 1e-3
         Initial parameter std = ``p0_rel * |theta0| + p0_abs``.
     r_q : float, default 1e-10
@@ -117,7 +127,7 @@ class ExtendedKalmanFilter(Estimator):
     # error on the friction terms of the checker's fast-reversing pendulum
     # (measured: 2.6 % FV, 3.9 % FC at 100 Hz); inertial/gravity terms < 0.2 %.
     recovery_rtol = 5e-2
-    _defaults = {"theta0": None, "init_fraction": 0.1, "p0_rel": 1.0, "p0_abs": 1e-3, "r_q": 1e-10,
+    _defaults = {"theta0": None, "init_fraction": 0.25, "p0_rel": 1.0, "p0_abs": 1e-3, "r_q": 1e-10,
                  "measure_velocity": False, "r_dq": 1e-6, "tau_var": 1e-4, "q_floor": 1e-14,
                  "q_theta": 0.0, "sign_eps": 1e-3, "keep_history": True, "torque": "measurement",
                  "jerk_std": None}
@@ -198,7 +208,28 @@ class ExtendedKalmanFilter(Estimator):
         dt_nom = float(np.median(dts))
         dq0 = data.dq[0] if data.dq is not None else (q[1] - q[0]) / dts[0]
         ddq0 = data.ddq[0] if data.ddq is not None else np.zeros(n)
-        nk, nx, nz = 3 * n, 3 * n + N, 2 * n
+        use_dq = bool(self.measure_velocity) and data.dq is not None
+        # With processed kinematics, the torque model is expanded about them:
+        # tau = (W_k + sum_i dY_k/dx_i (x_i - xp_i)) theta.  W_k is the data's own
+        # regressor row (parallel-filtered like the torque, Coulomb regime from the
+        # processed velocity: sgn has zero derivative almost everywhere), so the
+        # filter models the torque it is given and never sees sgn flip at a
+        # velocity reversal its state places a sample early or late.
+        expand = data.dq is not None and data.ddq is not None
+        if expand:
+            xp = np.hstack([q, data.dq, data.ddq])
+            hk = 1e-6 * (1.0 + np.abs(xp))
+            # Step velocities away from zero so sgn(dq) keeps its regime (its derivative is 0 a.e.).
+            hk[:, n:2 * n] *= np.where(data.dq < 0, -1.0, 1.0)
+            rows = np.repeat(xp, 3 * n + 1, axis=0).reshape(t.size, 3 * n + 1, 3 * n)
+            rows[:, 1:, :] += hk[:, None, :] * np.eye(3 * n)[None]
+            rows = rows.reshape(-1, 3 * n)
+            Yall = model.regressor(rows[:, :n], rows[:, n:2 * n], rows[:, 2 * n:], sign_eps=0.0)
+            Yall = Yall.reshape(t.size, 3 * n + 1, n, N)
+            dY = (Yall[:, 1:] - Yall[:, :1]) / hk[:, :, None, None]  # (M, 3n, n, N)
+            W3 = data.W.reshape(t.size, n, N)
+        nk, nx = 3 * n, 3 * n + N
+        nz = 3 * n if use_dq else 2 * n
         ekf = _EKF(dim_x=nx, dim_z=nz)
         ekf.x = np.concatenate([q[0], dq0, ddq0, theta0])[:, None]
         p_std = float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)
@@ -214,7 +245,11 @@ class ExtendedKalmanFilter(Estimator):
         jerk2 = jerk_std**2
         ekf.P = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, jerk2 * dt_nom**2),
                                         np.full(n, jerk2), p_std**2]))
-        ekf.R = np.diag(np.concatenate([np.full(n, self.r_q), tau_var]))
+        # Measurements are whitened (divided by their std) so that S = H P H^T + I is
+        # well conditioned for filterpy's explicit inverse (rad and N m differ by 1e5).
+        r_std = np.sqrt(np.concatenate([np.full(n, self.r_q)] + ([np.full(n, self.r_dq)] if use_dq else [])
+                                       + [tau_var]))
+        ekf.R = np.eye(nz)
         eye_n = np.eye(n)
 
         def kinematics(dt):
@@ -230,23 +265,35 @@ class ExtendedKalmanFilter(Estimator):
                 Q[nk:, nk:] += float(self.q_theta) * np.eye(N)
             return F, Q
 
-        def measure(x):
-            """h(x) and its Jacobian H (nz, nx); kinematic part by batched forward differences."""
+        def measure(x, k):
+            """h(x) and its Jacobian H (nz, nx) at sample k."""
             kin, th = x[:nk], x[nk:]
-            h = 1e-6 * (1.0 + np.abs(kin))
-            K = np.vstack([kin, kin + np.diag(h)])
-            Y = model.regressor(K[:, :n], K[:, n:2 * n], K[:, 2 * n:], sign_eps=self.sign_eps)
-            tau_all = Y @ th
+            if expand:
+                Y0 = W3[k] + np.einsum("i,ijp->jp", kin - xp[k], dY[k])
+                tau0 = Y0 @ th
+                dtau = dY[k] @ th  # (3n, n)
+                Ytheta = Y0
+            else:
+                h = 1e-6 * (1.0 + np.abs(kin))
+                K = np.vstack([kin, kin + np.diag(h)])
+                Y = model.regressor(K[:, :n], K[:, n:2 * n], K[:, 2 * n:], sign_eps=self.sign_eps)
+                tau_all = Y @ th
+                tau0, dtau, Ytheta = tau_all[0], (tau_all[1:] - tau_all[0]) / h[:, None], Y[0]
             Hm = np.zeros((nz, nx))
             Hm[:n, :n] = eye_n
-            Hm[n:, :nk] = ((tau_all[1:] - tau_all[0]) / h[:, None]).T
-            Hm[n:, nk:] = Y[0]
-            return np.concatenate([kin[:n], tau_all[0]]), Hm
+            m0 = n
+            if use_dq:
+                Hm[n:2 * n, n:2 * n] = eye_n
+                m0 = 2 * n
+            Hm[m0:, :nk] = dtau.T
+            Hm[m0:, nk:] = Ytheta
+            z = [kin[:n]] + ([kin[n:2 * n]] if use_dq else []) + [tau0]
+            return np.concatenate(z) / r_std, Hm / r_std[:, None]
 
         cache = {}
 
-        def hjac(x):
-            cache["z"], cache["H"] = measure(x[:, 0])
+        def hjac(x, k):
+            cache["z"], cache["H"] = measure(x[:, 0], k)
             return cache["H"]
 
         def hx(_x):
@@ -261,7 +308,8 @@ class ExtendedKalmanFilter(Estimator):
                 F, Q = kinematics(dts[k - 1])
                 ekf.F, ekf.Q = F, Q
                 ekf.predict()  # the kinematic model is linear: filterpy's x = F x is exact here
-            ekf.update(np.concatenate([q[k], tau[k]])[:, None], hjac, hx)
+            zk = [q[k]] + ([data.dq[k]] if use_dq else []) + [tau[k]]
+            ekf.update((np.concatenate(zk) / r_std)[:, None], hjac, hx, args=(k,))
             if not np.all(np.isfinite(ekf.x)):
                 raise ConvergenceError(f"ekf: the state became non-finite at sample {k}; tune theta0 / p0_rel / jerk_std")
             if hist is not None:

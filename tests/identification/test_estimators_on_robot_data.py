@@ -14,6 +14,8 @@ from plugins.errors import InfeasibleError, InputError
 from identification_helpers import SIGMA2, paper_model, synthetic
 
 PAPER = ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=5.0, derivative="reference")
+# The EKF gets averaged but unfiltered torques (see docs/identification.md).
+EKF_SETTINGS = ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=5.0, filter_torque=False)
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +30,15 @@ def data(pm):
     return build_data(pm, p, np.tile(SIGMA2 / p.n_periods, p.n_samples))
 
 
-def test_ekf_is_honest_and_converges_from_a_wrong_start(pm, data):
+@pytest.fixture(scope="module")
+def ekf_data(pm):
+    rec, _ = synthetic(seed=2, periods=4, model=pm)
+    p = process_recording(rec, EKF_SETTINGS)
+    return build_data(pm, p, np.tile(SIGMA2 / p.n_periods, p.n_samples))
+
+
+def test_ekf_is_honest_and_converges_from_a_wrong_start(pm, ekf_data):
+    data = ekf_data
     truth = pm.dynid_truth
     ekf = ExtendedKalmanFilter(theta0=truth * 1.5).fit(data)
     z = (ekf.theta_ - truth) / ekf.std_
@@ -110,3 +120,16 @@ def test_identify_with_cwls_uses_physical_signs(pm):
     res = identify(rec, pm, PAPER, "cwls", sigma2=SIGMA2)
     assert res.estimator_options["nonnegative"] == ["p1", "p3", "p6", "p7", "p8", "p9"]
     assert np.all(res.theta[[0, 2, 5, 6, 7, 8]] >= -1e-9)
+
+
+def test_ekf_z_scores_are_calibrated_over_seeds(pm):
+    # The setting (15 averaged periods, unfiltered torque for the EKF), 6 noise
+    # seeds: the reported std matches the scatter (measured rms z 0.7-1.6 over 8 seeds;
+    # with a 5 Hz low-passed torque, whose noise is coloured, outliers reached 8.6).
+    zs = []
+    for s in range(6):
+        rec, _ = synthetic(seed=300 + s, periods=16, model=pm, traj_seed=4)
+        zs.append(identify(rec, pm, EKF_SETTINGS, "ekf", sigma2=SIGMA2).z_scores())
+    zs = np.array(zs)
+    assert np.all(np.abs(zs) < 3.5), zs
+    assert np.all(np.sqrt(np.mean(zs**2, axis=0)) < 2.0), np.sqrt(np.mean(zs**2, axis=0))

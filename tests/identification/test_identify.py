@@ -109,3 +109,15 @@ def test_recording_with_nan_is_rejected(pm, rec):
         bad = Recording(t=rec.t, q=rec.q, tau_measured=tau, q_ref=rec.q_ref, dq_ref=rec.dq_ref, ddq_ref=rec.ddq_ref,
                         period_boundaries=rec.period_boundaries)
         identify(bad, pm, PAPER, "wls")
+
+
+def test_parallel_filtering_removes_the_coulomb_smearing_bias(pm):
+    # Noise-free data: filtering the torque but not the sgn(dq) columns biases the
+    # friction terms by 5-18 %; filtering the regressor the same way is exact.
+    clean, _ = synthetic(seed=0, periods=3, model=pm, noise_std=[0.0, 0.0])
+    truth = pm.dynid_truth
+    exact = identify(clean, pm, PAPER, "wls", sigma2=SIGMA2)
+    np.testing.assert_allclose(exact.theta, truth, rtol=1e-3)
+    naive = ProcessingSettings.from_dict({**PAPER.to_dict(), "filter_regressor": False})
+    biased = identify(clean, pm, naive, "wls", sigma2=SIGMA2)
+    assert np.max(np.abs(biased.theta[5:] - truth[5:]) / truth[5:]) > 0.05
