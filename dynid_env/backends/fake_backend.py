@@ -84,6 +84,11 @@ class FakeBackend(Backend):
     def control_dt(self) -> float:
         return self._dt
 
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Torque saturation limits (N*m), shape (n_dof,); ``inf`` without a model or ``effort``."""
+        return self._effort.copy()
+
     def _vector(self, x, name):
         arr = np.asarray(x, dtype=float)
         if arr.shape != (self._n,):

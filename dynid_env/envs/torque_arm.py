@@ -163,7 +163,8 @@ class TorqueArmEnv(gym.Env):
         from ..backends import get_backend_class
 
         cls = get_backend_class(backend)
-        if "model" not in backend_options and cls.name in ("pybullet", "fake"):
+        if "model" not in backend_options:
+            # the Backend contract: constructors take model= (a simulator needs it, others check joints)
             from ..robots import load_robot
 
             backend_options["model"] = load_robot(robot, tip_link=tip_link)
@@ -193,7 +194,7 @@ class TorqueArmEnv(gym.Env):
         n = self.n_dof
         lim = getattr(self.model, "limits", None)
         if lim is None:  # backends without a model (fake double integrator, replay)
-            effort = getattr(self.backend, "_effort", None)
+            effort = getattr(self.backend, "effort_limits", None)
             effort = np.full(n, 100.0) if effort is None or not np.all(np.isfinite(effort)) else np.asarray(effort)
             return np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf), effort
         return (np.asarray(lim.lower, float), np.asarray(lim.upper, float), np.asarray(lim.velocity, float),

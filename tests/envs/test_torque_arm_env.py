@@ -196,3 +196,21 @@ def test_reset_options_are_checked():
     with pytest.raises(InputError, match="needs reference"):
         TorqueArmEnv(reward="tracking")
     env.close()
+
+
+@pytest.mark.filterwarnings(TORQUE_BOX_RECOMMENDATION)
+def test_network_env_passes_check_env_against_a_loopback_robot():
+    from dynid_env.envs.registration import ENV_IDS
+    from dynid_env.network.server import RobotServer
+
+    assert set(ENV_IDS) <= set(gym.registry)
+    with RobotServer(watchdog_s=2.0) as server:
+        host, port = server.address
+        env = gym.make("dynid_env/TorqueArmNetwork-v0", backend_options={"address": f"{host}:{port}"})
+        try:
+            assert env.spec.nondeterministic and env.unwrapped.backend.name == "network"
+            # the checker's render/close checks make a second env; the robot serves one client at a time
+            check_env(env.unwrapped, skip_render_check=True, skip_close_check=True)
+        finally:
+            env.close()
+        env.close()  # closing twice is allowed
