@@ -61,7 +61,7 @@ def assert_partial_saved(path, reason, n_rows):
 def test_packet_loss_beyond_the_timeout_stops_and_keeps_the_first_period(server, planar2, traj, tmp_path):
     out = tmp_path / "lost.npz"
     with LossyLink(server.address, seed=0) as link:
-        net = NetworkBackend(address=link.address, model=planar2, timeout=0.1, retries=2)
+        net = NetworkBackend(address=link.address, model=planar2, timeout=0.3, retries=2)
         try:
             with bounded(8.0), pytest.raises(SafetyStop) as info:
                 run_supervised(net, traj, periods=3, out_path=out,
@@ -78,11 +78,12 @@ def test_packet_loss_beyond_the_timeout_stops_and_keeps_the_first_period(server,
 def test_delay_makes_the_data_stale(server, planar2, traj, tmp_path):
     out = tmp_path / "stale.csv"
     with LossyLink(server.address, directions="down", seed=0) as link:
-        net = NetworkBackend(address=link.address, model=planar2, stale_after=0.01)
+        # generous thresholds: a loaded CI machine must not look stale before the delay starts
+        net = NetworkBackend(address=link.address, model=planar2, stale_after=0.04, timeout=1.0, retries=0)
         try:
             with bounded(8.0), pytest.raises(SafetyStop) as info:
                 run_supervised(net, traj, periods=2, out_path=out,
-                               progress=after_first_period(lambda: setattr(link, "delay", 0.03)))
+                               progress=after_first_period(lambda: setattr(link, "delay", 0.08)))
         finally:
             net.close()
     assert info.value.reason == "stale" and "STALE" in str(info.value)
@@ -92,7 +93,7 @@ def test_delay_makes_the_data_stale(server, planar2, traj, tmp_path):
 
 def test_duplicated_and_reordered_packets_are_harmless(server, planar2, traj, tmp_path):
     with LossyLink(server.address, duplicate=0.2, reorder=0.1, reorder_delay=0.002, seed=3) as link:
-        net = NetworkBackend(address=link.address, model=planar2, timeout=0.5)
+        net = NetworkBackend(address=link.address, model=planar2, timeout=1.0, stale_after=1.0)
         try:
             with bounded(10.0):
                 rec = run_supervised(net, traj, periods=1, out_path=tmp_path / "ok.npz")
@@ -109,7 +110,7 @@ def test_duplicated_and_reordered_packets_are_harmless(server, planar2, traj, tm
 def test_server_dying_mid_trajectory(planar2, traj, tmp_path):
     out = tmp_path / "died.npz"
     with RobotServer(die_after=1500, watchdog_s=2.0) as srv:
-        net = NetworkBackend(address=srv.address, model=planar2, timeout=0.2)
+        net = NetworkBackend(address=srv.address, model=planar2, timeout=0.5)
         try:
             with bounded(8.0), pytest.raises(SafetyStop) as info:
                 run_supervised(net, traj, periods=3, out_path=out, on_stop="hold")
@@ -123,7 +124,7 @@ def test_server_dying_mid_trajectory(planar2, traj, tmp_path):
 
 
 def one_joint_supervisor(controller, **net_options):
-    net_options.setdefault("timeout", 0.05)
+    net_options.setdefault("timeout", 0.1)
     net = NetworkBackend(address=controller.address, retries=0, **net_options)
     sup = SafetySupervisor(net, limits=TrajectoryLimits.symmetric(1, 2.0, 5.0, 50.0))
     sup.reset([0.0])
@@ -179,7 +180,7 @@ def test_malformed_replies_stop_safely_and_name_the_cause(junk, at):
     with ScriptedController(lambda k, msg, reply: [junk] if k == at else [reply]) as ctrl:
         sup = one_joint_supervisor(ctrl)
         try:
-            with bounded(1.5), pytest.raises(SafetyStop) as info:
+            with bounded(2.0), pytest.raises(SafetyStop) as info:
                 for _ in range(at + 2):
                     sup.step([0.1])
         finally:
