@@ -51,7 +51,8 @@ Ground truth (``state.truth``)
 over the step just taken, :math:`(\dot q_{k+1} - \dot q_k)/\Delta t` (belongs,
 like ``tau_measured``, to the state the step started from); ``tau_joint``:
 the noise-free sensor torque; ``tau_friction``: the mean friction torque the
-simulator applied over the step.
+simulator applied over the step.  With ideal sensors (the default) a reading and
+its truth are the same array object.  Treat both as read-only.
 """
 
 from __future__ import annotations
@@ -181,6 +182,8 @@ class PyBulletBackend(Backend):
         self._noisy_tau = bool(np.any(self.torque_noise_std > 0))
         self._noisy_q = bool(np.any(self.position_noise_std > 0))
         self._has_bias = bool(np.any(self.torque_bias != 0))
+        self._ideal = (not (self._noisy_tau or self._noisy_q or self._has_bias) and self._resolution is None
+                       and self.velocity_source == "simulator")
         # list copies for the per-step hot path (see step())
         self._effort_l = self._effort.tolist()
         self._lower_l, self._upper_l, self._vmax_l = self._lower.tolist(), self._upper.tolist(), self._vmax.tolist()
@@ -315,26 +318,32 @@ class PyBulletBackend(Backend):
         """Sensor readings and truth from the current simulator state, in one numpy allocation."""
         q_l, dq_l = self._q_l, self._dq_l
         inv_dt = 1.0 / self._control_dt
-        velocity = self.velocity_source
-        # one flat allocation, then slices: layout tau_measured | q_measured | dq_measured | tau_joint | q | dq | ddq | friction
         n = self._n
+        ddq = [(b - a) * inv_dt for a, b in zip(dq_start, dq_l)]
+        limits = _STATUS[status | self._limit_status()]
+        t = self._t_steps * self._control_dt
+        if self._ideal:
+            # Ideal sensors read the truth: one array serves as both (layout tau | q | dq | ddq | friction).
+            buf = np.array([*tau_sensor, *q_l, *dq_l, *ddq, *f_mean])
+            tau_meas, q, dq = buf[:n], buf[n:2 * n], buf[2 * n:3 * n]
+            return BackendState(t, q, dq, tau_meas, limits, {"tau_joint": tau_meas, "q": q, "dq": dq,
+                                                             "ddq": buf[3 * n:4 * n], "tau_friction": buf[4 * n:]})
+        # layout: tau_measured | q_measured | dq_measured | tau_joint | q | dq | ddq | friction
         if self._resolution is not None:
             q_enc = [round(v * k) * r for v, k, r in zip(q_l, self._inv_resolution_l, self._resolution_l)]
         else:
             q_enc = q_l
-        buf = np.array([*tau_sensor, *q_enc, *(dq_l if velocity == "simulator" else q_l), *tau_joint, *q_l, *dq_l,
-                        *[(b - a) * inv_dt for a, b in zip(dq_start, dq_l)], *f_mean])
+        buf = np.array([*tau_sensor, *q_enc, *dq_l, *tau_joint, *q_l, *dq_l, *ddq, *f_mean])
         tau_meas, q_meas, dq_meas = buf[:n], buf[n:2 * n], buf[2 * n:3 * n]
         if self._has_bias:
             tau_meas += self.torque_bias
         if self._noisy_tau:
-            tau_meas += self.torque_noise_std * self._rng.standard_normal(self._n)
+            tau_meas += self.torque_noise_std * self._rng.standard_normal(n)
         if self._noisy_q:
-            q_meas += self.position_noise_std * self._rng.standard_normal(self._n)
-        if velocity != "simulator":
+            q_meas += self.position_noise_std * self._rng.standard_normal(n)
+        if self.velocity_source != "simulator":
             dq_meas = self._measure_dq(q_meas)
-        return BackendState(self._t_steps * self._control_dt, q_meas, dq_meas, tau_meas,
-                            _STATUS[status | self._limit_status()],
+        return BackendState(t, q_meas, dq_meas, tau_meas, limits,
                             {"tau_joint": buf[3 * n:4 * n], "q": buf[4 * n:5 * n], "dq": buf[5 * n:6 * n],
                              "ddq": buf[6 * n:7 * n], "tau_friction": buf[7 * n:]})
 
