@@ -70,6 +70,20 @@ REWARDS = ("none", "tracking", "information")
 _STOP_FLAGS = int(Status.FAULT | Status.END_OF_DATA | Status.DISABLED)
 
 
+def _unchecked_step(backend):
+    """``backend.step_floats`` (no input checks) where it is safe, else ``backend.step``.
+
+    The env validates actions itself, so a backend's unchecked fast path avoids checking twice.
+    It is used only if the class that defines the backend's ``step`` also defines
+    ``step_floats``: a subclass or wrapper (a safety supervisor) that overrides ``step`` -- or
+    forwards attributes to an inner backend -- is never bypassed.
+    """
+    for klass in type(backend).__mro__:
+        if "step" in vars(klass):
+            return backend.step_floats if "step_floats" in vars(klass) else backend.step
+    return backend.step
+
+
 def _load_reference(reference):
     if reference is None or hasattr(reference, "period"):
         return reference
@@ -140,8 +154,7 @@ class TorqueArmEnv(gym.Env):
         self.backend = self._make_backend(options.get("backend", "pybullet"), robot, options.get("tip_link"),
                                           dict(options.get("backend_options") or {}))
         self.model = getattr(self.backend, "model", None)
-        # actions are validated here, so use a backend's unchecked fast path if it has one
-        self._backend_step = getattr(self.backend, "step_floats", self.backend.step)
+        self._backend_step = _unchecked_step(self.backend)
         n = self.n_dof = self.backend.n_dof
         self.dt = self.backend.control_dt
         if self.reference is not None:

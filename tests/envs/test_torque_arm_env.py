@@ -214,3 +214,46 @@ def test_network_env_passes_check_env_against_a_loopback_robot():
         finally:
             env.close()
         env.close()  # closing twice is allowed
+
+
+def test_fast_path_never_bypasses_a_wrapping_backend(planar2):
+    """A backend overriding step() (a supervisor, say) is called even if it forwards step_floats."""
+    from dynid_env.backends.pybullet_backend import PyBulletBackend
+    from plugins.backend import Backend
+
+    calls = []
+
+    class Counting(PyBulletBackend):
+        def step(self, tau):
+            calls.append(tau)
+            return super().step(tau)
+
+    class Forwarding(Backend):
+        name = "forwarding"
+
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, attr):  # blind forwarding, step_floats included
+            return getattr(self.inner, attr)
+
+        n_dof = property(lambda self: self.inner.n_dof)
+        control_dt = property(lambda self: self.inner.control_dt)
+
+        def reset(self, q0, dq0=None, *, seed=None):
+            return self.inner.reset(q0, dq0, seed=seed)
+
+        def step(self, tau):
+            calls.append(tau)
+            return self.inner.step(tau)
+
+    for backend in (Counting(model=planar2), Forwarding(PyBulletBackend(model=planar2))):
+        calls.clear()
+        env = TorqueArmEnv(backend=backend)
+        env.reset(seed=0)
+        env.step(np.array([1.0, 0.5]))
+        assert len(calls) == 1
+        env.close()
+    plain = TorqueArmEnv()
+    assert plain._backend_step.__name__ == "step_floats"
+    plain.close()
