@@ -342,8 +342,8 @@ def check_trajectory(trajectory, limits=None, *, model=None, theta=None, effort=
         worst = violations[0]
         unit = _UNITS[worst["quantity"]]
         if worst["quantity"] == "position":
-            what = (f"q = {worst['value']:.6g} {unit}, {'above the upper' if worst['side'] == 'upper' else 'below the lower'}"
-                    f" limit {worst['limit']:.6g} {unit}")
+            side = "above the upper" if worst["side"] == "upper" else "below the lower"
+            what = f"q = {worst['value']:.6g} {unit}, {side} limit {worst['limit']:.6g} {unit}"
         else:
             what = (f"{_SYMBOL[worst['quantity']]} = {worst['value']:.6g} {unit}, beyond the limit "
                     f"{worst['limit']:.6g} {unit}")

@@ -14,7 +14,7 @@ import numpy as np
 
 from dynid_env.network import protocol as P
 from dynid_env.trajectory import FourierTrajectory
-from plugins.backend import Backend, BackendState, Status
+from plugins.backend import Backend, BackendState
 
 
 class Spy(Backend):
