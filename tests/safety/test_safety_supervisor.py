@@ -6,6 +6,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from safety_helpers import Scripted, Spy, bounded
 
 from dynid_env.backends.fake_backend import FakeBackend
@@ -288,3 +290,14 @@ def test_delegation_and_options(planar2):
         SafetySupervisor(FakeBackend(n_dof=2))
     assert SafetySupervisor(inner, effort=[1.0, 20.0]).effort_limits.tolist() == [1.0, 20.0]
     sup.close()
+
+
+@given(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=2, max_size=2))
+@settings(max_examples=60, deadline=None)
+def test_what_reaches_the_backend_is_the_command_clipped_to_the_limits(command):
+    sup, backend = supervised(effort=[5.0, 2.0])
+    state = sup.step(command)
+    sent = backend.commands[-1]
+    np.testing.assert_array_equal(sent, np.clip(command, [-5.0, -2.0], [5.0, 2.0]))
+    clipped = not np.array_equal(sent, command)
+    assert bool(state.status & Status.TORQUE_SATURATED) == clipped and sup.clamped_steps == int(clipped)

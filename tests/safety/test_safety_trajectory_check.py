@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from safety_helpers import Spy, excitation, single_harmonic
 
 from dynid_env.backends.fake_backend import FakeBackend
@@ -125,3 +127,20 @@ def test_bad_arguments():
         check_trajectory(traj)
     with pytest.raises(InputError, match="grid point"):
         check_trajectory(traj, limits, rate=1.0, oversample=1)
+
+
+@given(a=st.floats(-3.0, 3.0), b=st.floats(-3.0, 3.0), limit=st.floats(0.1, 5.0))
+@settings(max_examples=60, deadline=None)
+def test_refused_exactly_when_the_closed_form_speed_exceeds_the_limit(a, b, limit):
+    # dq = a cos(wt) + b sin(wt) has peak |dq| = sqrt(a^2 + b^2); the 1 kHz grid misses at most
+    # 1 - cos(pi/1000) ~ 5e-6 of it, so outside a 1e-4 band the verdict is certain
+    amplitude = math.hypot(a, b)
+    assume(abs(amplitude - limit) > 1e-4 * limit)
+    traj = single_harmonic(1, [a], [b])
+    limits = TrajectoryLimits.symmetric(1, 10.0, limit, 1e3)
+    if amplitude > limit:
+        with pytest.raises(SafetyStop, match="velocity"):
+            check_trajectory(traj, limits)
+    else:
+        report = check_trajectory(traj, limits)
+        assert report.peak["velocity"][0] == pytest.approx(amplitude, rel=1e-5, abs=1e-12)
