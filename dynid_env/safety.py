@@ -430,7 +430,9 @@ class SafetySupervisor(Backend):
             raise InputError("this backend is already supervised; wrap the inner backend once")
         self.backend = backend
         n = backend.n_dof
-        self.model = options.get("model") or getattr(backend, "model", None)
+        self.model = options.get("model")
+        if self.model is None:
+            self.model = getattr(backend, "model", None)
         if self.model is not None and self.model.n_dof != n:
             raise ShapeError(f"the model has {self.model.n_dof} joints, the backend {n}")
         self.theta = options.get("theta")
@@ -500,8 +502,9 @@ class SafetySupervisor(Backend):
     def __getattr__(self, name: str):
         # Only called for attributes not found normally: pass read-only sensor facts through
         # (never methods such as step_reference, which would bypass the supervisor).
-        if name in SafetySupervisor._DELEGATED:
-            return getattr(self.__dict__["backend"], name)
+        inner = self.__dict__.get("backend")
+        if name in SafetySupervisor._DELEGATED and inner is not None:
+            return getattr(inner, name)
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     # -- Backend interface --------------------------------------------------------------------
