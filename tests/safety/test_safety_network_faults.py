@@ -91,6 +91,20 @@ def test_delay_makes_the_data_stale(server, planar2, traj, tmp_path):
     assert "disabled the drives" in str(info.value)  # the link still worked: the supervisor switched them off
 
 
+def test_corrupted_replies_stop_as_protocol_errors(server, planar2, traj, tmp_path):
+    out = tmp_path / "corrupt.npz"
+    with LossyLink(server.address, directions="down", seed=4) as link:
+        net = NetworkBackend(address=link.address, model=planar2, timeout=0.5)
+        try:
+            with bounded(8.0), pytest.raises(SafetyStop) as info:
+                run_supervised(net, traj, periods=2, out_path=out,
+                               progress=after_first_period(lambda: setattr(link, "corrupt", 1.0)))
+        finally:
+            net.close()
+    assert info.value.reason == "protocol_error" and "malformed datagram" in str(info.value)
+    assert_partial_saved(out, "protocol_error", 100)
+
+
 def test_duplicated_and_reordered_packets_are_harmless(server, planar2, traj, tmp_path):
     with LossyLink(server.address, duplicate=0.2, reorder=0.1, reorder_delay=0.002, seed=3) as link:
         net = NetworkBackend(address=link.address, model=planar2, timeout=1.0, stale_after=1.0)
