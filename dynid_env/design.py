@@ -28,6 +28,7 @@ reproducible on its own.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -47,9 +48,9 @@ __all__ = ["design_trajectory", "DesignResult", "DesignStart", "resolve_criterio
 TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard")
 
 DEFAULT_SIGN_EPS = (0.01, 0.003)
-import os as _os
-_DEBUG = bool(_os.environ.get("DYNID_DESIGN_DEBUG"))
-_SCREEN_PENALTY = float(_os.environ.get("DYNID_SCREEN_PENALTY", "0.1"))
+#: weight of constraint violations in the merit used to rank candidate starts
+_SCREEN_PENALTY = 0.1
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -201,7 +202,8 @@ def evaluate_all_criteria(W, Sigma=None, *, host=None, extra=None) -> dict:
 def design_trajectory(model, criterion="cond", *, options: dict | None = None, limits=None, n_harmonics: int = 5,
                       period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
-                      start_scale=(0.5, 0.95), search_stride: int = 4, screen: int = 32, progress=None, host=None, initial=None,
+                      start_scale=(0.5, 0.95), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
+                      shortlist_iterations: int = 40, progress=None, host=None, initial=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint limits.
 
@@ -227,7 +229,15 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         Continuation of the tanh width replacing sgn(dq) during the search.
     maxiter, ftol : SLSQP settings per stage.
     start_scale : (low, high)
-        Random starts are scaled to ``U(low, high)`` of the largest feasible amplitude.
+        Random candidates are scaled to ``U(low, high)`` of their largest feasible amplitude.
+    search_stride : int
+        All continuation stages but the last use every ``search_stride``-th sample
+        (rows weighted by its square root); the last stage uses the full grid.
+    screen, shortlist, shortlist_iterations : int
+        Each start draws ``screen`` random feasible candidates, keeps the
+        ``shortlist`` best by merit (objective + 0.1 x constraint violations),
+        runs ``shortlist_iterations`` SLSQP steps from each on the search grid and
+        continues from the best.  ``screen=1`` gives a plain random start.
     progress : callable(index, starts, DesignStart) or None
         Called after each start (the CLI draws its progress bar with it).
     initial : FourierTrajectory or None
@@ -265,12 +275,17 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     for i in range(int(starts)):
         t0 = time.perf_counter()
         rng = np.random.default_rng([int(seed), i])
+        nit_short = 0
         if i == 0 and initial is not None:
             z0 = problem.z_from_trajectory(initial)
         else:
-            z0 = _screened_start(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride)
+            cands = _screened_starts(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride,
+                                     keep=shortlist)
+            z0, nit_short = _shortlist(problem, crit, cands, eps=sign_eps[0], stride=search_stride,
+                                       iterations=shortlist_iterations)
         run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
                         search_stride=search_stride)
+        run["nit"] += nit_short
         res = _finish(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
         res.wall_time = time.perf_counter() - t0
         results.append(res)
@@ -313,27 +328,53 @@ def _random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
                           "check that the limits leave room around q = 0")
 
 
-def _screened_start(problem: DesignProblem, crit, rng, start_scale, screen: int, eps: float, stride: int):
-    """Best of ``screen`` random feasible points by the merit ``objective + 0.1 * sum(constraint violations)``.
+def _screened_starts(problem: DesignProblem, crit, rng, start_scale, screen: int, eps: float, stride: int,
+                     keep: int):
+    """The ``keep`` best of ``screen`` random feasible points by ``objective + 0.1 * sum(constraint violations)``.
 
     Screening costs one W evaluation per candidate on the search grid and lifts
     the median optimum a lot on multi-modal problems (cond-type criteria).
     """
     if screen <= 1:
-        return _random_start(problem, rng, start_scale)
+        return [_random_start(problem, rng, start_scale)]
     grid = _view(problem, stride)
     form = _formulation(crit, grid)
-    best, best_z = np.inf, None
-    for _ in range(int(screen)):
+    scored = []
+    for k in range(int(screen)):
         z = _random_start(problem, rng, start_scale)
         W = grid.observation_matrix(z, sign_eps=eps)
         aux = np.asarray(form.initial_aux(W), dtype=float)
         merit = form.objective(W, aux)
         c = np.asarray(form.constraints(W, aux), dtype=float)
         merit += _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
+        if math.isfinite(merit):
+            scored.append((merit, k, z))
+    scored.sort(key=lambda m: (m[0], m[1]))
+    return [z for _, _, z in scored[:max(1, int(keep))]] or [_random_start(problem, rng, start_scale)]
+
+
+def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterations: int):
+    """Run ``iterations`` SLSQP steps from each candidate on the search grid; return the best end point.
+
+    Ranked by the formulation's merit at the end point (objective + 0.1 * violations).
+    """
+    if len(candidates) == 1:
+        return candidates[0], 0
+    best, best_z, nit = np.inf, candidates[0], 0
+    for z0 in candidates:
+        run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=iterations, ftol=1e-8,
+                        search_stride=stride, max_rounds=1, final_full_grid=False)
+        nit += run["nit"]
+        grid = _view(problem, stride)
+        form = _formulation(crit, grid)
+        v = run["v"]
+        W = grid.observation_matrix(v[:problem.n_z], sign_eps=eps)
+        aux = v[problem.n_z:]
+        c = np.asarray(form.constraints(W, aux), dtype=float)
+        merit = form.objective(W, aux) + _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
         if math.isfinite(merit) and merit < best:
-            best, best_z = merit, z
-    return best_z if best_z is not None else _random_start(problem, rng, start_scale)
+            best, best_z = merit, v[:problem.n_z]
+    return best_z, nit
 
 
 class _Evaluator:
@@ -403,9 +444,13 @@ class _Evaluator:
 class _ActiveSet:
     """Fine-grid limit rows handed to SLSQP: a coarse cover plus rows near their bound."""
 
-    def __init__(self, problem: DesignProblem, n_cover: int = 100):
+    def __init__(self, problem: DesignProblem, n_cover: int | None = None):
         self.problem = problem
         self.signals = problem.limit_signals()
+        if n_cover is None:
+            # ~1200 cover rows in all: 100 instants per signal for a 2-joint arm, fewer for
+            # many joints (SLSQP's QP cost grows with rows x variables^2)
+            n_cover = max(24, 1200 // max(1, len(self.signals)))
         mf = problem.t_fine.shape[0]
         self.mf = mf
         stride = max(1, mf // n_cover)
@@ -446,10 +491,12 @@ class _ActiveSet:
 
 
 def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, search_stride: int = 1,
-              max_rounds: int = 8):
+              max_rounds: int = 8, final_full_grid: bool = True):
     """Continuation over ``sign_eps`` (all but the last stage on a ``search_stride`` grid view),
     each stage an active-set loop of SLSQP runs (see module docstring)."""
-    stages = [(eps, search_stride) for eps in sign_eps[:-1]] + [(sign_eps[-1], 1)]
+    stages = [(eps, search_stride) for eps in sign_eps[:-1]] + [(sign_eps[-1], 1 if final_full_grid else search_stride)]
+    if not final_full_grid:
+        stages = stages[:1]
     grid0 = _view(problem, stages[0][1])
     form = _formulation(crit, grid0)
     n_aux = int(form.n_aux)
@@ -480,10 +527,8 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             nit += int(res.nit)
             status, success = str(res.message), bool(res.success)
             v = np.asarray(res.x, dtype=float)
-            if _DEBUG:
-                import sys
-                print(f"  eps={eps:g} stride={stride} rows={A.shape[0]} nit={res.nit} f={res.fun:.6g} "
-                      f"viol={active.max_violation(v[:problem.n_z]):.2e} {res.message}", file=sys.stderr)
+            _log.debug("eps=%g stride=%d rows=%d nit=%d f=%.6g viol=%.2e %s", eps, stride, A.shape[0], res.nit,
+                       res.fun, active.max_violation(v[:problem.n_z]), res.message)
             if active.max_violation(v[:problem.n_z]) <= 1e-10:
                 break
             active.add_near(v[:problem.n_z], 0.02)

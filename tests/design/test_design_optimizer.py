@@ -14,7 +14,7 @@ from plugins.criterion import RankOneRows
 LIM = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
 # per-joint variances scaled by 200/2000 so that F2 keeps the scale of the paper's M = 2000 setup
 SIGMA = [0.50832, 0.00499]
-SMALL = dict(limits=LIM, n_harmonics=5, period=20.0, rate=10.0, Sigma=SIGMA, starts=1, screen=4)
+SMALL = dict(limits=LIM, n_harmonics=5, period=20.0, rate=10.0, Sigma=SIGMA, starts=1, screen=4, shortlist=1)
 
 
 @pytest.fixture(scope="module")
