@@ -31,7 +31,7 @@ from .input_checks import reject_unknown
 from .recording import Recording
 from .safety import SafetySupervisor
 
-__all__ = ["run_supervised"]
+__all__ = ["run_supervised", "stop_summary"]
 
 _SUPERVISOR_OPTIONS = frozenset(SafetySupervisor._OPTIONS) - {"limits", "model"}
 _RUN_OPTIONS = ("controller", "log_rate", "seed", "progress", "metadata")
@@ -43,9 +43,9 @@ def run_supervised(backend, trajectory, *, limits=None, model=None, periods: int
 
     Parameters
     ----------
-    backend : Backend or SafetySupervisor
-        The arm; a bare backend is wrapped in a new supervisor (closing stays
-        the caller's business).
+    backend : Backend, SafetySupervisor or TorqueArmEnv
+        The arm; a bare backend (or an environment's backend) is wrapped in a
+        new supervisor (closing stays the caller's business).
     trajectory : FourierTrajectory or object with ``period`` and ``sample(t)``
     limits : JointLimits or TrajectoryLimits, optional
         Default ``model.limits``.
@@ -85,6 +85,9 @@ def run_supervised(backend, trajectory, *, limits=None, model=None, periods: int
         out_path = Path(out_path)
         if out_path.suffix.lower() not in (".npz", ".csv"):
             raise InputError(f"out_path must end in .npz or .csv, got {out_path}")
+    inner = getattr(getattr(backend, "unwrapped", None), "backend", None)
+    if inner is not None:  # a TorqueArmEnv: supervise the backend it drives
+        backend = inner
     if isinstance(backend, SafetySupervisor):
         if sup_options or limits is not None:
             raise InputError("backend is already a SafetySupervisor: configure it there, not here "
@@ -155,3 +158,25 @@ def _save(rec: Recording, path: Path) -> Path:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def stop_summary(exc: BaseException) -> str:
+    """One line for a command-line tool: why the run stopped and where its data went.
+
+    E.g. ``"safety stop (timeout) after t = 2 s: ...; partial recording (200 samples) saved to run.npz"``.
+    """
+    if isinstance(exc, SafetyStop) and hasattr(exc, "detail"):  # a stop while moving: cause without the action
+        text = f"safety stop ({exc.reason}) after t = {exc.t:g} s: {exc.detail}"
+    elif isinstance(exc, SafetyStop):
+        text = str(exc)
+    else:
+        text = f"{type(exc).__name__}: {exc}"
+    partial = getattr(exc, "partial_recording", None)
+    saved = getattr(exc, "saved_path", None)
+    if partial is None:
+        kept = "nothing was recorded"
+    elif saved is None:
+        kept = f"partial recording ({partial.n_samples} samples) NOT saved"
+    else:
+        kept = f"partial recording ({partial.n_samples} samples) saved to {saved}"
+    return f"{text}; {kept}"

@@ -11,7 +11,7 @@ from dynid_env.controllers import ComputedTorque
 from dynid_env.errors import InputError, SafetyStop, UnknownOptionError
 from dynid_env.recording import Recording
 from dynid_env.robots import load_robot
-from dynid_env.safe_run import run_supervised
+from dynid_env.safe_run import run_supervised, stop_summary
 from dynid_env.safety import SafetySupervisor
 from plugins.backend import BackendState, Status
 
@@ -118,3 +118,25 @@ def test_options_are_checked(planar2, traj, tmp_path):
     with pytest.raises(InputError, match="already a SafetySupervisor"):
         run_supervised(SafetySupervisor(backend), traj, on_stop="hold")
     backend.close()
+
+
+def test_stop_summary_says_why_and_where_the_data_went(planar2, traj, tmp_path):
+    out = tmp_path / "s.npz"
+    with pytest.raises(SafetyStop) as info:
+        run_supervised(FaultAt(planar2, k_fault=500), traj, periods=1, out_path=out)
+    line = stop_summary(info.value)
+    assert line.startswith("safety stop (backend_fault) after t = 0.499 s: the backend reported status")
+    assert line.endswith(f"partial recording (50 samples) saved to {out}")
+    assert "\n" not in line
+    with pytest.raises(SafetyStop) as info:
+        run_supervised(PyBulletBackend(model=planar2), excitation(2, 1.0, vmax=9.0, amax=90.0), out_path=out)
+    assert stop_summary(info.value).endswith("nothing was recorded")
+
+
+def test_an_environment_is_supervised_through_its_backend(planar2, traj):
+    from dynid_env.envs.torque_arm import TorqueArmEnv
+
+    env = TorqueArmEnv(backend=PyBulletBackend(model=planar2))
+    rec = run_supervised(env, traj, periods=1)
+    assert rec.metadata["complete"] is True and rec.metadata["backend"] == "pybullet"
+    env.close()
