@@ -88,12 +88,10 @@ def main(argv=None) -> int:
     v = validate_model(pm, res.theta, other)
     print(f"validation RMS (raw) {np.array2string(v.rms, precision=4)} vs sensor noise "
           f"{np.array2string(np.sqrt(sigma2), precision=4)}: ratio {np.array2string(v.rms / np.sqrt(sigma2), precision=3)}")
-    # The EKF gets averaged but unfiltered torques (docs/identification.md).
-    unfiltered = ProcessingSettings.from_dict({**settings.to_dict(), "filter_torque": False})
     for opts in ({}, {"torque": "input"}):
         t0 = time.perf_counter()
         try:
-            e = identify(rec, pm, unfiltered, "ekf", sigma2=sigma2, estimator_options=opts)
+            e = identify(rec, pm, settings, "ekf", sigma2=sigma2, estimator_options=opts)
             z = e.z_scores()
             print(f"EKF {opts or '(torque as measurement)'}: {res.n_samples} samples in "
                   f"{e.extras['run_time']:.2f} s ({e.extras['run_time'] / res.n_samples * 1e3:.2f} ms/sample); "

@@ -23,11 +23,14 @@ Initialisation (documented because the EKF is sensitive to it, as the paper's
 reference [13] notes):
 
 * :math:`q_0, \dot q_0` from the first sample (``dq`` if given, else a finite difference);
-* :math:`\theta_0` = ``theta0`` if given, else ordinary least squares on the
+* :math:`\theta_0` = ``theta0`` if given, else weighted least squares on the
   first ``init_fraction`` (25 %) of the samples (the usual practice: a rough
-  batch estimate, then the filter refines it online; too short a window leaves
-  a wild start that the bilinear measurement model does not recover from);
-* :math:`P_0 = \operatorname{diag}(r_q, 100\,r_q/dt^2, (p0_{rel}|\theta_0| + p0_{abs})^2)`.
+  batch estimate, then the filter refines it online);
+* parameter prior :math:`P_{0,\theta} = \operatorname{diag}((p0_{rel}|\theta_0| + p0_{abs})^2)`
+  plus, for the fitted start, 100x the start window's WLS covariance (a
+  parameter the window barely excites may come out near zero; a prior
+  proportional to :math:`|\theta_0|` alone would pin it there);
+  kinematic states: :math:`r_q`, :math:`100\,r_q/dt^2` (and the jerk scale).
 
 Tuning: measurement variance ``r_q`` (rad², default 1e-10: encoder-grade);
 process noise on :math:`\dot q` from the torque noise,
@@ -63,11 +66,18 @@ the state part by finite differences in one batched regressor call).  The
 noise is independent of the state, so there is no errors-in-variables bias.
 When the data carry processed kinematics (``dq``, ``ddq``), the torque model is
 expanded about them, :math:`\tau_k = (W_k + \sum_i \partial Y/\partial x_i\,(x_i - x^p_{k,i}))\theta`,
-with :math:`W_k` the data's own (parallel-filtered) regressor row: the filter
-then models the torque it is actually given, and the Coulomb regime comes from
-the processed velocity (measured: without this the joint-2 Coulomb z-scores
-scattered with std 4-11 over seeds; with it about 1).
+with :math:`W_k` the data's own regressor row: the filter then models the
+torque it is actually given, and the Coulomb regime comes from the processed
+velocity (sgn has zero derivative almost everywhere; the finite differences
+step velocities away from zero).
 Initialisation as above, plus :math:`\ddot q_0` from ``data.ddq`` (or zero).
+
+Calibration, measured on the planar2 paper model with the paper's noise, 8
+seeds each: with 3 or 15 averaged periods, the torque 5 Hz-filtered or not,
+rms z-scores 0.6-1.4 and max |z| 2.6.  What made the difference was the
+parameter prior (see the initialisation above): a prior proportional to
+:math:`|\theta_0|` alone gave outliers of 5-80 std on poorly excited friction
+terms.
 """
 
 from __future__ import annotations
@@ -88,11 +98,9 @@ class ExtendedKalmanFilter(Estimator):
     Parameters
     ----------
     theta0 : array_like or None
-        Initial parameters; None = OLS on the first ``init_fraction`` of the samples.
+        Initial parameters; None = WLS on the first ``init_fraction`` of the samples.
     init_fraction : float, default 0.25
-        Share of the samples for the initial OLS.  Measured on PyBullet planar2
-        (7 averaged periods, paper noise): 0.1 left the joint-2 friction 27-80
-        std off, 0.25-0.3 within 2 std; from the truth, within 2 std.
+        Share of the samples for the initial fit (WLS with the data's torque variances).
     p0_rel, p0_abs : float, default 1.0, 1e-3
         Initial parameter std = ``p0_rel * |theta0| + p0_abs``.
     r_q : float, default 1e-10
@@ -173,11 +181,11 @@ class ExtendedKalmanFilter(Estimator):
     def _fit(self, data) -> None:
         if self.torque not in ("measurement", "input"):
             raise InputError(f"ekf: torque must be 'measurement' or 'input', got {self.torque!r}")
-        theta0, tau_var = self._initial(data)
+        theta0, tau_var, P0 = self._initial(data)
         if self.torque == "input":
-            self._fit_input(data, theta0, tau_var)
+            self._fit_input(data, theta0, tau_var, P0)
         else:
-            self._fit_measurement(data, theta0, tau_var)
+            self._fit_measurement(data, theta0, tau_var, P0)
 
     def _initial(self, data):
         n, N = data.n_dof, data.n_params
@@ -185,21 +193,29 @@ class ExtendedKalmanFilter(Estimator):
             raise InputError(f"ekf: needs at least 3 samples, got {data.t.size}")
         if not 0 < float(self.init_fraction) <= 1:
             raise InputError(f"ekf: init_fraction must be in (0, 1], got {self.init_fraction!r}")
-        if self.theta0 is None:
-            k = max(int(np.ceil(self.init_fraction * data.n_samples)), int(np.ceil(3 * N / n)))
-            theta0, _ = weighted_lstsq(data.W[: k * n], data.tau[: k * n], None, data.param_names, "ekf (initial OLS)")
-        else:
-            theta0 = np.asarray(self.theta0, dtype=float)
-            if theta0.shape != (N,):
-                raise InputError(f"ekf: expected theta0 of shape ({N},), got {theta0.shape}")
         if data.Sigma is not None:
             S = data.Sigma
             tau_var = (S if S.ndim == 1 else np.diag(S))[:n]
         else:
             tau_var = np.broadcast_to(np.asarray(self.tau_var, dtype=float), (n,))
-        return theta0, np.asarray(tau_var, dtype=float)
+        tau_var = np.asarray(tau_var, dtype=float)
+        if self.theta0 is None:
+            k = max(int(np.ceil(self.init_fraction * data.n_samples)), int(np.ceil(3 * N / n)))
+            sig = np.tile(tau_var, k)
+            theta0, cov0 = weighted_lstsq(data.W[: k * n], data.tau[: k * n], sig, data.param_names,
+                                          "ekf (initial fit)")
+            # The prior must cover the start's own error: a parameter the first window
+            # barely excites may come out near 0, and a prior of p0_rel*|theta0| would
+            # then pin it there.  So: the window's WLS covariance, inflated 100x.
+            P0 = np.diag((float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)) ** 2) + 100.0 * cov0
+        else:
+            theta0 = np.asarray(self.theta0, dtype=float)
+            if theta0.shape != (N,):
+                raise InputError(f"ekf: expected theta0 of shape ({N},), got {theta0.shape}")
+            P0 = np.diag((float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)) ** 2)
+        return theta0, tau_var, P0
 
-    def _fit_measurement(self, data, theta0, tau_var) -> None:
+    def _fit_measurement(self, data, theta0, tau_var, P0) -> None:
         from filterpy.kalman import ExtendedKalmanFilter as _EKF
 
         model, n, N = data.model, data.n_dof, data.n_params
@@ -232,7 +248,6 @@ class ExtendedKalmanFilter(Estimator):
         nz = 3 * n if use_dq else 2 * n
         ekf = _EKF(dim_x=nx, dim_z=nz)
         ekf.x = np.concatenate([q[0], dq0, ddq0, theta0])[:, None]
-        p_std = float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)
         if self.jerk_std is not None:
             jerk_std = float(self.jerk_std)
         elif data.ddq is not None:
@@ -243,8 +258,10 @@ class ExtendedKalmanFilter(Estimator):
             raise InputError(f"ekf: jerk_std must be positive, got {jerk_std!r}")
         self.jerk_std_ = jerk_std
         jerk2 = jerk_std**2
-        ekf.P = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, jerk2 * dt_nom**2),
-                                        np.full(n, jerk2), p_std**2]))
+        ekf.P = np.zeros((nx, nx))
+        ekf.P[:nk, :nk] = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, jerk2 * dt_nom**2),
+                                                  np.full(n, jerk2)]))
+        ekf.P[nk:, nk:] = P0
         # Measurements are whitened (divided by their std) so that S = H P H^T + I is
         # well conditioned for filterpy's explicit inverse (rad and N m differ by 1e5).
         r_std = np.sqrt(np.concatenate([np.full(n, self.r_q)] + ([np.full(n, self.r_dq)] if use_dq else [])
@@ -322,7 +339,7 @@ class ExtendedKalmanFilter(Estimator):
         self.state_ = ekf.x[:nk, 0].copy()
         self._finish(data, ekf.x[nk:, 0].copy(), ekf.P[nk:, nk:].copy())
 
-    def _fit_input(self, data, theta0, tau_var) -> None:
+    def _fit_input(self, data, theta0, tau_var, P0) -> None:
         from filterpy.kalman import ExtendedKalmanFilter as _EKF
 
         model, n, N = data.model, data.n_dof, data.n_params
@@ -337,8 +354,10 @@ class ExtendedKalmanFilter(Estimator):
 
         ekf = _EKF(dim_x=nx, dim_z=nz)
         ekf.x = np.concatenate([q[0], dq0, theta0])[:, None]
-        p_std = float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)
-        ekf.P = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, 100 * self.r_q / dt_nom**2), p_std**2]))
+        ekf.P = np.zeros((nx, nx))
+        ekf.P[:2 * n, :2 * n] = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, 100 * self.r_q / dt_nom**2)]))
+        ekf.P[2 * n:, 2 * n:] = P0
+        p_std = np.sqrt(np.diag(P0))
         ekf.R = np.diag(np.concatenate([np.full(n, self.r_q)] + ([np.full(n, self.r_dq)] if use_dq else [])))
         H = np.zeros((nz, nx))
         H[:nz, :nz] = np.eye(nz)

@@ -14,8 +14,7 @@ from plugins.errors import InfeasibleError, InputError
 from identification_helpers import SIGMA2, paper_model, synthetic
 
 PAPER = ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=5.0, derivative="reference")
-# The EKF gets averaged but unfiltered torques (see docs/identification.md).
-EKF_SETTINGS = ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=5.0, filter_torque=False)
+EKF_SETTINGS = PAPER
 
 
 @pytest.fixture(scope="module")
@@ -123,13 +122,13 @@ def test_identify_with_cwls_uses_physical_signs(pm):
 
 
 def test_ekf_z_scores_are_calibrated_over_seeds(pm):
-    # The setting (15 averaged periods, unfiltered torque for the EKF), 6 noise
-    # seeds: the reported std matches the scatter (measured rms z 0.7-1.6 over 8 seeds;
-    # with a 5 Hz low-passed torque, whose noise is coloured, outliers reached 8.6).
+    # 3 averaged periods, 6 noise seeds: the reported std matches the scatter
+    # (measured rms z 0.6-1.2 over 8 seeds).  A prior proportional to |theta0|
+    # alone gave outliers of 5-13 std here on poorly excited friction terms.
     zs = []
     for s in range(6):
-        rec, _ = synthetic(seed=300 + s, periods=16, model=pm, traj_seed=4)
+        rec, _ = synthetic(seed=300 + s, periods=4, model=pm, traj_seed=4)
         zs.append(identify(rec, pm, EKF_SETTINGS, "ekf", sigma2=SIGMA2).z_scores())
     zs = np.array(zs)
     assert np.all(np.abs(zs) < 3.5), zs
-    assert np.all(np.sqrt(np.mean(zs**2, axis=0)) < 2.0), np.sqrt(np.mean(zs**2, axis=0))
+    assert np.all(np.sqrt(np.mean(zs**2, axis=0)) < 1.8), np.sqrt(np.mean(zs**2, axis=0))

@@ -48,10 +48,7 @@ def test_validation_rms_is_the_sensor_noise(setup):
 
 def test_ekf_within_three_sigma(setup):
     pm, rec = setup
-    # The EKF gets averaged but unfiltered torques (docs/identification.md: a
-    # low-passed torque noise is coloured, which the EKF's state update misreads).
-    unfiltered = ProcessingSettings.from_dict({**PAPER.to_dict(), "filter_torque": False})
-    res = identify(rec, pm, unfiltered, "ekf", sigma2=SIGMA2)
+    res = identify(rec, pm, PAPER, "ekf", sigma2=SIGMA2)
     z = res.z_scores()
     # "well excited": relative std below 25 %
     good = res.rel_std < 25
