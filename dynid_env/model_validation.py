@@ -65,7 +65,8 @@ def validate_model(model, theta, recording, settings: ProcessingSettings | None 
         raise InputError(f"expected theta of shape ({len(model.param_names)},) for {model.param_names}, got {theta.shape}")
     p = recording if isinstance(recording, ProcessedData) else process_recording(
         recording, settings or validation_settings(), reference=reference)
-    pred = model.regressor(p.q, p.dq, p.ddq) @ theta
+    # A filtered measured torque is compared with an equally filtered prediction.
+    pred = p.filter_like_torque(model.regressor(p.q, p.dq, p.ddq)) @ theta
     r = p.tau - pred
     return ValidationResult(rms=np.sqrt(np.mean(r**2, axis=0)), t=p.t, q=p.q, tau=p.tau, tau_pred=pred, residuals=r,
                             processing=p.settings)
