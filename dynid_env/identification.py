@@ -284,6 +284,13 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
         options["nonnegative"] = nonnegative_names(model)
     est = cls(**options).fit(data)
     extras = {}
+    spreads = [p.tau_spread for p in processed if p.tau_spread is not None]
+    if spreads:
+        # Per-period scatter of the torque (std over periods, averaged over samples): a
+        # direct, model-free look at the sensor noise and at period-to-period repeatability.
+        extras["tau_period_spread"] = np.mean(np.vstack(spreads), axis=0).tolist()
+        extras["q_period_spread"] = np.mean(np.vstack([p.q_spread for p in processed if p.q_spread is not None]),
+                                            axis=0).tolist()
     for attr in ("run_time_", "active_constraints_", "status_"):
         if hasattr(est, attr):
             extras[attr.rstrip("_")] = getattr(est, attr)

@@ -104,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{result.estimator} on {len(recs)} recording(s), {result.n_samples} samples "
           f"({result.n_periods} period(s) averaged); residual variances {np.round(result.sigma2, 5).tolist()}")
+    if "tau_period_spread" in result.extras:
+        print(f"per-period spread (std over periods): torque {np.round(result.extras['tau_period_spread'], 4).tolist()} "
+              f"N m, position {np.format_float_scientific(max(result.extras['q_period_spread']), 2)} rad (max)")
     print(result.table())
     print(f"wrote {path}")
     return 0

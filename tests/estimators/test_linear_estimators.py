@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from estimators.ordinary_least_squares import OrdinaryLeastSquares
 from estimators.weighted_least_squares import WeightedLeastSquares
@@ -94,3 +96,17 @@ def test_nan_and_bad_sigma_are_clear():
         IdentificationData(W=np.ones((2, 1)), tau=np.zeros(2), Sigma=np.array([[1.0, 2.0], [2.0, 1.0]]))
     with pytest.raises(ShapeError, match=r"np.tile"):
         IdentificationData(W=np.ones((10, 2)), tau=np.zeros(10), Sigma=np.ones(5), n_dof=2)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), scale=st.floats(0.1, 10.0))
+def test_wls_laws_row_order_and_linearity(paper_model, seed, scale):
+    # Laws of the estimator: invariant to the order of the samples; linear in tau.
+    d = make_data(paper_model, seed=seed % 1000, n_samples=120)
+    perm = np.random.default_rng(seed).permutation(d.n_samples)
+    rows = (perm[:, None] * 2 + np.arange(2)).ravel()
+    a = WeightedLeastSquares().fit(d)
+    b = WeightedLeastSquares().fit(IdentificationData(W=d.W[rows], tau=d.tau[rows], Sigma=d.Sigma[rows], n_dof=2))
+    np.testing.assert_allclose(b.theta_, a.theta_, rtol=1e-8, atol=1e-10)
+    c = WeightedLeastSquares().fit(IdentificationData(W=d.W, tau=scale * d.tau, Sigma=d.Sigma, n_dof=2))
+    np.testing.assert_allclose(c.theta_, scale * a.theta_, rtol=1e-8, atol=1e-10)
