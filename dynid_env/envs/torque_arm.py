@@ -322,7 +322,7 @@ class TorqueArmEnv(gym.Env):
             obs = self._observation(state, dq)
         reward = self._reward(prev, dq_prev, state, dq, obs) if self.reward_kind != "none" else 0.0
         status = int(state.status)
-        x = obs[:self._n_state].tolist()
+        x = obs.tolist()  # the bounds lists cover [q, dq]: zip/map stop there
         if status & _STOP_FLAGS or not (all(map(_le, self._state_lo_l, x)) and all(map(_le, x, self._state_hi_l))):
             terminated, reason = self._terminated(state, obs)
         else:
