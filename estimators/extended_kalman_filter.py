@@ -46,9 +46,8 @@ finite-difference Jacobians stay meaningful at velocity reversals.
 is an errors-in-variables term correlated with the input; the filter then
 attenuates :math:`M^{-1}` and over-estimates the inertia parameters.  On the
 planar2 arm with the paper's noise (2.25 N m on joint 1, i.e. larger than the
-inertial torques) ``p1`` came out 2-5x too large even on unfiltered averaged
-data, and low-pass filtering the torque smears Coulomb jumps that the
-integrated positions then contradict.  Use it on low-noise torques.
+inertial torques), PyBullet, 15 averaged periods: ``p1`` at z = 12.7, ``p3``
+at 4.7, the rest within 1.2.  Use it on low-noise torques.
 
 ``torque="measurement"`` (default) -- the torque sensor is treated as what it
 is, a noisy **measurement**.  State :math:`x = (q, \dot q, \ddot q, \theta)`
