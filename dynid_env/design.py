@@ -526,15 +526,36 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
                            options={"maxiter": maxiter, "ftol": ftol})
             nit += int(res.nit)
             status, success = str(res.message), bool(res.success)
+            moved = not np.array_equal(res.x, v)
             v = np.asarray(res.x, dtype=float)
+            viol = active.max_violation(v[:problem.n_z])
             _log.debug("eps=%g stride=%d rows=%d nit=%d f=%.6g viol=%.2e %s", eps, stride, A.shape[0], res.nit,
-                       res.fun, active.max_violation(v[:problem.n_z]), res.message)
-            if active.max_violation(v[:problem.n_z]) <= 1e-10:
+                       res.fun, viol, res.message)
+            if viol <= 1e-10:
+                break
+            failed = not res.success and res.status != 9  # 9: iteration limit, worth another round
+            if (viol > 1e-3 and failed) or not moved:
+                # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint) and left the
+                # limits behind, or is stuck: pull the trajectory back inside by scaling it and move on
+                _repair_limits(problem, v, n_aux, form, ev)
                 break
             active.add_near(v[:problem.n_z], 0.02)
         active.add_near(v[:problem.n_z], 0.05)
+    if active.max_violation(v[:problem.n_z]) > 0:
+        _repair_limits(problem, v, n_aux, form, ev)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
             "active_rows": int(sum(len(r) for r in active.rows))}
+
+
+def _repair_limits(problem: DesignProblem, v, n_aux: int, form, ev) -> None:
+    """Scale ``z = v[:n_z]`` in place into the limits on the fine grid (the feasible set is star-shaped
+    around the zero trajectory) and re-seat the auxiliary variables."""
+    z = v[:problem.n_z]
+    s = problem.max_feasible_scale(z)
+    if s < 1.0:
+        v[:problem.n_z] = z * s * (1.0 - 1e-12)
+        if n_aux:
+            v[problem.n_z:] = form.initial_aux(ev._at(v))
 
 
 def _formulation(crit, grid: DesignProblem):
