@@ -116,6 +116,10 @@ class TorqueArmEnv(gym.Env):
         ``reset(options={"q0": ..., "dq0": ...})`` overrides it per episode.
     sigma2 : array (n_dof,), optional
         Torque-noise variances for the information reward (N²m²).
+    information_model : linear model, optional
+        Model whose regressor rows feed the information reward (default: the
+        robot's numerical base parameters; e.g. ``Planar2PaperModel()`` for the
+        paper's 9 parameters, which is also about 10 times faster per step).
     information_prior : float
         :math:`\\delta` of the information reward.
     render_mode : {None, "rgb_array"}
@@ -125,7 +129,8 @@ class TorqueArmEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     _OPTIONS = ("robot", "urdf", "tip_link", "backend", "backend_options", "reward", "reference",
-                "action_mode", "out_of_box", "q0", "sigma2", "information_prior", "render_mode", "render_size")
+                "action_mode", "out_of_box", "q0", "sigma2", "information_prior", "information_model",
+                "render_mode", "render_size")
 
     def __init__(self, **options: Any) -> None:
         reject_unknown(options, "TorqueArmEnv", self._OPTIONS)
@@ -161,7 +166,8 @@ class TorqueArmEnv(gym.Env):
             self._plan_reference()
         self._q0 = self._default_q0(options.get("q0"))
         self._build_spaces()
-        self._setup_information(options.get("sigma2"), float(options.get("information_prior", 1e-6)))
+        self._setup_information(options.get("sigma2"), float(options.get("information_prior", 1e-6)),
+                                options.get("information_model"))
         self._viewer = None
         self._state = None
         self._k = 0
@@ -245,16 +251,21 @@ class TorqueArmEnv(gym.Env):
         self._high_l = self.action_space.high.tolist()
         self._effort_l = effort.tolist()
 
-    def _setup_information(self, sigma2, prior: float) -> None:
+    def _setup_information(self, sigma2, prior: float, model) -> None:
         if self.reward_kind != "information":
             return
-        if self.model is None:
-            raise InputError("reward='information' needs a backend with a robot model")
         if not prior > 0:
             raise InputError(f"information_prior must be > 0, got {prior}")
-        from ..base_parameters import compute_base_parameters
+        if model is None:
+            if self.model is None:
+                raise InputError("reward='information' needs a backend with a robot model or information_model=")
+            from ..base_parameters import compute_base_parameters
 
-        self.information_model = compute_base_parameters(self.model, seed=0)
+            model = compute_base_parameters(self.model, seed=0)
+        if getattr(model, "n_dof", None) != self.n_dof or not callable(getattr(model, "regressor", None)):
+            raise InputError(f"information_model must be a linear model of the arm's {self.n_dof} joints "
+                             f"(with regressor() and n_params), got {model!r}")
+        self.information_model = model
         sigma2 = np.ones(self.n_dof) if sigma2 is None else np.asarray(sigma2, dtype=float) * np.ones(self.n_dof)
         if np.any(~np.isfinite(sigma2)) or np.any(sigma2 <= 0):
             raise InputError(f"sigma2 must hold positive variances, got {sigma2.tolist()}")

@@ -257,3 +257,15 @@ def test_fast_path_never_bypasses_a_wrapping_backend(planar2):
     plain = TorqueArmEnv()
     assert plain._backend_step.__name__ == "step_floats"
     plain.close()
+
+
+def test_information_reward_with_the_paper_model():
+    from dynid_env.paper_model import Planar2PaperModel
+
+    env = TorqueArmEnv(reward="information", information_model=Planar2PaperModel())
+    env.reset(seed=0)
+    total = sum(env.step(np.array([6.0, 1.0]))[1] for _ in range(50))
+    assert env.information_model.n_params == 9 and total > 0
+    env.close()
+    with pytest.raises(InputError, match="linear model of the arm's 2 joints"):
+        TorqueArmEnv(reward="information", information_model=object())
