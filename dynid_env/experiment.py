@@ -89,7 +89,9 @@ def run_experiment(target, trajectory, *, periods: int = 1, controller=None, log
     Parameters
     ----------
     target : Backend or TorqueArmEnv
-        The arm; for an environment its ``backend`` is driven directly.
+        The arm; for an environment its ``backend`` is driven directly (so a
+        supervisor wrapping the backend sees every command); call
+        ``env.reset()`` before stepping the environment itself again.
     trajectory : object with ``period`` (s) and ``evaluate(t)`` or ``sample(t)``
         returning ``(q, dq, ddq)`` of shape (K, n_dof) for ``t`` of shape (K,).
     periods : int
