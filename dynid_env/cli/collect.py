@@ -7,7 +7,9 @@ Example::
 ``--noise`` takes the torque-sensor noise standard deviations in N*m, one per
 joint (``2.25,0.22``) or one for all, ``off`` (default), or ``paper`` for the
 paper's residual variances 5.0832 and 0.0499 N²m² (planar2 only).
-Progress is reported per period on stderr; the summary goes to stdout.
+Progress is reported per period on stderr; the summary goes to stdout.  If the
+run stops early (a backend error, a safety stop), the samples recorded so far
+are still written to the output, with ``metadata["complete"] = False``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import argparse
 import math
 import sys
 
-from ..errors import InputError
+from ..errors import DynIdError, InputError
 
 #: the paper's per-joint torque-residual variances (N^2 m^2), section 4.2
 PAPER_SIGMA2 = (5.0832, 0.0499)
@@ -102,6 +104,14 @@ def run(args) -> int:
         rec = run_experiment(backend, trajectory, periods=args.periods, controller=controller,
                              log_rate=args.log_rate, seed=args.seed, progress=progress,
                              metadata={"trajectory_file": args.trajectory, "noise": args.noise})
+    except DynIdError as exc:
+        # nothing recorded is lost: the partial recording (metadata complete = False) is saved
+        partial = getattr(exc, "partial_recording", None)
+        if partial is not None:
+            partial.save(args.output)
+            print(f"dynid collect: stopped; saved the partial recording ({partial.n_samples} samples, "
+                  f"marked incomplete) to {args.output}", file=sys.stderr)
+        raise
     finally:
         backend.close()
     rec.save(args.output)

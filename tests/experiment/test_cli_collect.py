@@ -54,3 +54,26 @@ def test_parse_noise():
         parse_noise("1,2,3", 2)
     with pytest.raises(InputError):
         parse_noise("paper", 7)
+
+
+def test_collect_saves_the_partial_recording_when_stopped(tmp_path, capsys, monkeypatch):
+    import dynid_env.experiment as experiment
+    from dynid_env.errors import BackendError
+
+    real = experiment.run_experiment
+
+    def stopping(backend, trajectory, **kwargs):
+        rec = real(backend, trajectory, **kwargs)
+        rec.metadata.update(complete=False, stop_reason="BackendError: link lost")
+        exc = BackendError("link lost")
+        exc.partial_recording = rec
+        raise exc
+
+    monkeypatch.setattr(experiment, "run_experiment", stopping)
+    traj = tmp_path / "traj.json"
+    excitation(2, 1.0).save_json(traj)
+    out = tmp_path / "rec.npz"
+    assert main(["collect", str(traj), "-o", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "saved the partial recording (100 samples, marked incomplete)" in err and "link lost" in err
+    assert Recording.load(out).metadata["complete"] is False
