@@ -224,6 +224,26 @@ class Recording:
         b = self.period_boundaries
         return np.stack([arr[b[i]:b[i + 1]] for i in range(self.n_periods)])
 
+    def select_periods(self, start: int = 0, stop: int | None = None) -> "Recording":
+        """A new recording holding periods ``start:stop`` (e.g. ``select_periods(1)`` drops the first).
+
+        Times keep their values; ``period_boundaries`` are re-based; metadata is copied with
+        ``selected_periods = [start, stop]``.
+        """
+        if self.period_boundaries is None:
+            raise RecordingError("this recording has no period_boundaries; cannot select periods")
+        p = self.n_periods
+        stop = p if stop is None else stop
+        if not (0 <= start < stop <= p) or int(start) != start or int(stop) != stop:
+            raise RecordingError(f"select_periods({start}, {stop}): need 0 <= start < stop <= {p} (whole periods)")
+        b = self.period_boundaries
+        rows = slice(int(b[start]), int(b[stop]))
+        fields = {f: None if getattr(self, f) is None else getattr(self, f)[rows] for f in JOINT_FIELDS}
+        meta = dict(self.metadata, selected_periods=[int(start), int(stop)])
+        return Recording(t=self.t[rows], period_boundaries=b[start:stop + 1] - b[start], joint_names=list(self.joint_names),
+                         metadata=meta, extras={k: v[rows] for k, v in self.extras.items()},
+                         sampling_tolerance=self.sampling_tolerance, **fields)
+
     def _field(self, name: str) -> np.ndarray:
         if name in JOINT_FIELDS:
             value = getattr(self, name)

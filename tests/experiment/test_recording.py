@@ -89,3 +89,15 @@ def test_native_csv_row_errors(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(RecordingError, match=r"data row 7 \(line 11\) has 16 columns, the header has 17"):
         Recording.load(path)
+
+
+def test_select_periods():
+    rec = _rec(m=60, period_boundaries=[0, 20, 40, 60])
+    part = rec.select_periods(1)
+    assert part.n_samples == 40 and part.period_boundaries.tolist() == [0, 20, 40]
+    np.testing.assert_array_equal(part.q, rec.q[20:])
+    np.testing.assert_array_equal(part.extras["truth_ddq"], rec.extras["truth_ddq"][20:])
+    assert part.t[0] == rec.t[20] and part.metadata["selected_periods"] == [1, 3]
+    assert rec.select_periods(0, 1).n_samples == 20
+    with pytest.raises(RecordingError, match="0 <= start < stop <= 3"):
+        rec.select_periods(2, 2)
