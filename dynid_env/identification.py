@@ -272,6 +272,8 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
         s2 = np.asarray(sigma2, dtype=float)
         if s2.shape != (model.n_dof,):
             raise InputError(f"expected sigma2 per joint of shape ({model.n_dof},), got {s2.shape}")
+        if not np.all(np.isfinite(s2)) or np.any(s2 <= 0):
+            raise InputError(f"sigma2 must hold positive torque-noise variances (N²m²) per joint, got {s2.tolist()}")
         # Averaging K periods divides the white-noise variance by K.
         s2_rows = np.concatenate([np.tile(s2 / p.n_periods, p.n_samples) for p in processed])
     else:

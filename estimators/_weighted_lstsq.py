@@ -19,6 +19,8 @@ from plugins.errors import InputError, RankDeficientError
 
 #: Singular values below ``RANK_RTOL * s_max`` count as zero.
 RANK_RTOL = 1e-10
+#: Columns whose norm is below ``ZERO_COLUMN_RTOL * max norm`` count as zero.
+ZERO_COLUMN_RTOL = 1e-12
 
 
 def whiten(W: np.ndarray, tau: np.ndarray, Sigma) -> tuple[np.ndarray, np.ndarray]:
@@ -49,22 +51,29 @@ def check_rank(Wn: np.ndarray, names, where: str):
     thin SVD of ``Wn / norms`` and the column norms, for :func:`solve_svd`.
     """
     norms = np.linalg.norm(Wn, axis=0)
-    zero = np.flatnonzero(norms == 0)
-    if zero.size:
-        raise RankDeficientError(
-            f"{where}: the trajectory does not excite {', '.join(names[i] for i in zero)} at all (zero column); "
-            "use base parameters (dynid_env.base_parameters) or a richer excitation trajectory"
-        )
-    U, s_eq, Vt_eq = np.linalg.svd(Wn / norms, full_matrices=False)
-    null = s_eq < RANK_RTOL * s_eq[0]
+    # Columns at rounding level (a regressor entry like 1e-17 from cos(pi/2)) count as
+    # zero; equilibrating them to unit norm would turn rounding noise into a direction.
+    zero = norms <= ZERO_COLUMN_RTOL * max(float(norms.max()), 1e-300)
+    safe = np.where(zero, 1.0, norms)
+    Weq = np.where(zero, 0.0, Wn / safe)
+    U, s_eq, Vt_eq = np.linalg.svd(Weq, full_matrices=False)
+    null = s_eq < RANK_RTOL * max(s_eq[0], 1e-300)
     if null.any():
+        live = np.flatnonzero(~zero)
         parts = []
-        for v in Vt_eq[null]:
-            v = v / norms  # back to the parameters' own units
+        if zero.any():
+            parts.append(f"not excited at all (zero column): {', '.join(names[i] for i in np.flatnonzero(zero))}")
+        # Dependent combinations among the excited columns only.
+        _, s_l, Vt_l = np.linalg.svd(Weq[:, live], full_matrices=False)
+        dep = Vt_l[s_l < RANK_RTOL * max(s_l[0], 1e-300)] if live.size else np.zeros((0, 0))
+        for k, v in enumerate(dep):
+            if k == 6:
+                parts.append(f"... ({len(dep) - 6} more)")
+                break
+            v = v / safe[live]  # back to the parameters' own units
             order = np.argsort(-np.abs(v))
             v = v / v[order[0]]
-            terms = [f"{v[i]:+.3g}*{names[i]}" for i in order[:4] if abs(v[i]) > 1e-3]
-            parts.append(" ".join(terms))
+            parts.append(" ".join(f"{v[i]:+.3g}*{names[live[i]]}" for i in order[:4] if abs(v[i]) > 1e-3))
         raise RankDeficientError(
             f"{where}: the observation matrix has rank {int((~null).sum())} < {Wn.shape[1]} parameters; "
             f"unidentifiable direction(s): {'; '.join(parts)}. Use base parameters "

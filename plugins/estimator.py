@@ -41,7 +41,7 @@ def _check_finite(arr, name):
         first = np.argwhere(bad)[0]
         where = f"row {first[0]}" + (f", column {first[1]}" if arr.ndim > 1 else "")
         raise NonFiniteError(
-            f"{name} has a non-finite value {arr[tuple(first)]!r} at {where} "
+            f"{name} has a non-finite value {float(arr[tuple(first)])!r} at {where} "
             f"({int(bad.sum())} in all); remove or interpolate those samples first"
         )
 
@@ -154,7 +154,7 @@ class IdentificationData:
             _check_finite(S, "Sigma")
             if np.any(S <= 0):
                 i = int(np.argmax(S <= 0))
-                raise InputError(f"Sigma must hold positive variances; Sigma[{i}] = {S[i]!r}")
+                raise InputError(f"Sigma must hold positive variances; Sigma[{i}] = {float(S[i])!r}")
             return S
         if S.shape != (n_rows, n_rows):
             raise ShapeError(f"expected Sigma of shape ({n_rows},) or ({n_rows}, {n_rows}), got {S.shape}")

@@ -121,3 +121,16 @@ def test_parallel_filtering_removes_the_coulomb_smearing_bias(pm):
     naive = ProcessingSettings.from_dict({**PAPER.to_dict(), "filter_regressor": False})
     biased = identify(clean, pm, naive, "wls", sigma2=SIGMA2)
     assert np.max(np.abs(biased.theta[5:] - truth[5:]) / truth[5:]) > 0.05
+
+
+def test_standard_parameters_are_rejected_with_the_regrouping_named(rec):
+    from dynid_env.identification import resolve_model
+    from dynid_env.errors import RankDeficientError
+
+    std = resolve_model("planar2", "standard")
+    with pytest.raises(RankDeficientError) as info:
+        identify(rec, std, PAPER, "wls", sigma2=SIGMA2)
+    msg = str(info.value)
+    # rank 10 = the numerical base set; M1 has no effect; M2 regroups with MX1 (L1 = 0.3) and ZZ1 (L1^2)
+    assert "rank 10 < 24" in msg and "M1" in msg
+    assert "+1*M2 -0.3*MX1 -0.09*ZZ1" in msg
