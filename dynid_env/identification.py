@@ -87,8 +87,10 @@ def expand_sigma(sigma2, n_samples: int, n_dof: int):
 def build_data(model, processed, sigma2=None) -> IdentificationData:
     """Stack one or more :class:`ProcessedData` into :class:`IdentificationData` for ``model``.
 
-    Several recordings are concatenated (their time series end-to-end for the
-    record; estimators that integrate in time use the first one's time base).
+    Several recordings are concatenated: rows of ``W``, and the time series
+    end to end on one continuing time axis.  Matrix estimators do not care;
+    a state-space estimator (the EKF) sees a jump in the state at each
+    junction, so give it one recording at a time.
     """
     items = processed if isinstance(processed, (list, tuple)) else [processed]
     if not items:
