@@ -268,6 +268,8 @@ class PyBulletBackend(Backend):
             self._rng = np.random.default_rng(seed)
         for j, qj, dqj in zip(self._idx, q0.tolist(), dq0.tolist()):
             self._reset_joint(j, qj, dqj)
+        for j in self._locked:  # episodes must not inherit the locked joints' small drift
+            self._reset_joint(j, 0.0, 0.0)
         self._read()
         self._t_steps = 0
         self._q_meas_prev = None

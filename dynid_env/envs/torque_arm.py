@@ -18,11 +18,12 @@ Spaces
     A flat float64 vector ``[q (n), dq (n), tau_measured (n)]`` and, when a
     reference is tracked, ``[q_ref (n), dq_ref (n)]`` at the observation's time;
     :attr:`TorqueArmEnv.observation_names` names each entry.  If the backend
-    gives no velocity, ``dq`` is the backward difference of ``q``.  Bounds:
-    joint limits widened by 0.5 rad, twice the velocity limits, twice the
-    effort plus sensor noise and bias margins.  The episode **terminates** when
-    ``q`` or ``dq`` leaves those bounds or the backend reports a fault or the
-    end of its data (``info["termination_reason"]``).
+    gives no velocity, ``dq`` is the backward difference of ``q``.  The episode
+    **terminates** when ``q`` leaves the joint limits widened by 0.5 rad or
+    ``dq`` exceeds twice the velocity limits, or the backend reports a fault or
+    the end of its data (``info["termination_reason"]``).  The observation
+    space is wider by what one step can add (from a bound on the acceleration
+    under full torque), so even a terminating step's observation lies in it.
 
 Rewards (``reward=``)
 ---------------------
@@ -227,19 +228,25 @@ class TorqueArmEnv(gym.Env):
             self.action_space = spaces.Box(-effort, effort, dtype=np.float64)
         else:
             self.action_space = spaces.Box(-np.ones(n), np.ones(n), dtype=np.float64)
+        # Termination bounds: joint limits widened by 0.5 rad, twice the velocity limits.
         q_lo = np.where(np.isfinite(lower), lower - 0.5, -1e4)
         q_hi = np.where(np.isfinite(upper), upper + 0.5, 1e4)
         dq_hi = np.where(np.isfinite(vel), 2.0 * vel, 100.0)
+        # Observation bounds add what one step can move beyond them, so that even the observation
+        # of a terminating step lies in the space.
+        ddq_max = self._acceleration_bound(effort)
+        dq_obs = dq_hi + self.dt * ddq_max
+        q_obs_lo, q_obs_hi = q_lo - self.dt * dq_obs, q_hi + self.dt * dq_obs
         noise = np.asarray(getattr(self.backend, "torque_noise_std", 0.0)) * np.ones(n)
         bias = np.abs(np.asarray(getattr(self.backend, "torque_bias", 0.0))) * np.ones(n)
         tau_hi = 2.0 * effort + bias + 10.0 * noise
-        lo = [q_lo, -dq_hi, -tau_hi]
-        hi = [q_hi, dq_hi, tau_hi]
+        lo = [q_obs_lo, -dq_obs, -tau_hi]
+        hi = [q_obs_hi, dq_obs, tau_hi]
         names = ([f"q{j + 1}" for j in range(n)] + [f"dq{j + 1}" for j in range(n)]
                  + [f"tau_measured{j + 1}" for j in range(n)])
         if self.reference is not None:
-            lo += [q_lo, -dq_hi]
-            hi += [q_hi, dq_hi]
+            lo += [q_obs_lo, -dq_obs]
+            hi += [q_obs_hi, dq_obs]
             names += [f"q_ref{j + 1}" for j in range(n)] + [f"dq_ref{j + 1}" for j in range(n)]
         self.observation_space = spaces.Box(np.concatenate(lo), np.concatenate(hi), dtype=np.float64)
         self.observation_names = names
@@ -250,6 +257,22 @@ class TorqueArmEnv(gym.Env):
         self._low_l = self.action_space.low.tolist()
         self._high_l = self.action_space.high.tolist()
         self._effort_l = effort.tolist()
+
+    def _acceleration_bound(self, effort) -> np.ndarray:
+        """A generous bound on |ddq| (rad/s², per joint): 10 x max ||M(q)^-1|| ||effort|| over sampled q.
+
+        The factor 10 covers gravity, Coriolis at the termination speed and configurations not
+        sampled; without a model, 1000 rad/s².
+        """
+        n = self.n_dof
+        mass_matrix = getattr(self.model, "mass_matrix", None)
+        if mass_matrix is None:
+            return np.full(n, 1e3)
+        lower, upper, _, _ = self._limits()
+        lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+        q = np.vstack([np.zeros(n), np.random.default_rng(0).uniform(lo, hi, size=(15, n))])
+        inv_norm = 1.0 / np.linalg.eigvalsh(mass_matrix(q)).min()
+        return np.full(n, 10.0 * inv_norm * float(np.linalg.norm(effort)))
 
     def _setup_information(self, sigma2, prior: float, model) -> None:
         if self.reward_kind != "information":

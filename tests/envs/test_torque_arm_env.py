@@ -63,6 +63,16 @@ def test_check_env_normalized_actions_without_any_warning():
         env.close()
 
 
+@pytest.mark.parametrize("robot", ["kuka_iiwa", "franka_panda"])
+def test_check_env_on_other_arms(robot):
+    """Full random torques on light distal links: even the terminating observation stays in the space."""
+    env = gym.make(ENV_ID, robot=robot, action_mode="normalized")
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+    finally:
+        env.close()
+
+
 def test_urdf_option_and_backend_by_name(kuka):
     env = gym.make(ENV_ID, urdf=kuka.urdf_path)
     try:
