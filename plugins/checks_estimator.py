@@ -12,8 +12,9 @@ checker needs nothing from :mod:`dynid_env`) and verifies that
 * the parameters are recovered on noise-free data to ``cls.recovery_rtol``;
 * ``fit`` rejects something that is not :class:`~plugins.estimator.IdentificationData`.
 
-It raises :class:`AssertionError`-free :class:`CheckFailure` (a :class:`~plugins.errors.DynIdError`)
-naming the failed check, so test suites can run it over every discovered plugin.
+On the first violation it raises :class:`CheckFailure` (both a
+:class:`~plugins.errors.DynIdError` and an :class:`AssertionError`) naming the
+failed check, so test suites can run it over every discovered plugin.
 """
 
 from __future__ import annotations
