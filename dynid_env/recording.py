@@ -440,6 +440,11 @@ class _Cells:
 
     def numeric(self, columns) -> np.ndarray:
         """Float array of shape (rows, len(columns)); empty cells become NaN; text is an error naming the cell."""
+        columns = list(columns)
+        try:  # fast path: numpy parses the strings; any odd cell sends us to the careful loop below
+            return np.array([[row[c] for c in columns] for row in self.rows], dtype=str).astype(float)
+        except ValueError:
+            pass
         out = np.empty((len(self.rows), len(columns)))
         for c_out, c in enumerate(columns):
             for r, row in enumerate(self.rows):
