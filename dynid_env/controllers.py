@@ -112,11 +112,18 @@ class ComputedTorque(Controller):
             raise InputError(f"mode must be 'reference' or 'state', got {mode!r}")
         self.mode = mode
 
+    #: reference samples per model evaluation in :meth:`plan` (bounds the regressor's memory:
+    #: a 7-joint mass matrix over 20 000 samples at once would need over a gigabyte)
+    chunk = 1000
+
     def plan(self, t, q_ref, dq_ref, ddq_ref, dt: float) -> None:
         super().plan(t, q_ref, dq_ref, ddq_ref, dt)
         if self.mode == "reference":
-            self._tau_ff = self.model.inverse_dynamics(self.q_ref, self.dq_ref, self.ddq_ref, self.theta)
-            self._M = self.model.mass_matrix(self.q_ref, self.theta)
+            k = self.q_ref.shape[0]
+            parts = [slice(i, min(i + self.chunk, k)) for i in range(0, k, self.chunk)]
+            self._tau_ff = np.concatenate([self.model.inverse_dynamics(self.q_ref[s], self.dq_ref[s], self.ddq_ref[s],
+                                                                       self.theta) for s in parts])
+            self._M = np.concatenate([self.model.mass_matrix(self.q_ref[s], self.theta) for s in parts])
 
     def __call__(self, k: int, q, dq) -> np.ndarray:
         k = k % self.q_ref.shape[0]
@@ -160,8 +167,13 @@ class PID(Controller):
 
     def plan(self, t, q_ref, dq_ref, ddq_ref, dt: float) -> None:
         super().plan(t, q_ref, dq_ref, ddq_ref, dt)
-        self._tau_ff = (np.zeros_like(self.q_ref) if self.feedforward is None
-                        else self.feedforward.inverse_dynamics(self.q_ref, self.dq_ref, self.ddq_ref))
+        if self.feedforward is None:
+            self._tau_ff = np.zeros_like(self.q_ref)
+        else:
+            k, c = self.q_ref.shape[0], ComputedTorque.chunk
+            self._tau_ff = np.concatenate([self.feedforward.inverse_dynamics(self.q_ref[i:i + c], self.dq_ref[i:i + c],
+                                                                             self.ddq_ref[i:i + c])
+                                           for i in range(0, k, c)])
 
     def __call__(self, k: int, q, dq) -> np.ndarray:
         k = k % self.q_ref.shape[0]
