@@ -73,29 +73,37 @@ def validate_model(model, theta, recording, settings: ProcessingSettings | None 
 
 
 def plot_torques(v: ValidationResult, path, *, title: str = "Measured, predicted and residual torques",
-                 show_position: bool = False):
-    """Figures 7/8: per joint, measured vs predicted torque and the residual (and the measured position) as PNG."""
+                 show_position: bool = False, window: tuple[float, float] | None = None):
+    """Figures 7/8: per joint, measured vs predicted torque and the residual (and the measured position) as PNG.
+
+    ``window=(t0, t1)`` plots only that time span (e.g. one period); the RMS in
+    the titles is always that of the whole validation.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     n = v.tau.shape[1]
+    sel = slice(None) if window is None else (v.t >= window[0]) & (v.t <= window[1])
+    if window is not None and not np.any(sel):
+        raise InputError(f"window {window} holds no sample (t from {v.t[0]:g} to {v.t[-1]:g} s)")
+    t, q, tau, pred, res = v.t[sel], v.q[sel], v.tau[sel], v.tau_pred[sel], v.residuals[sel]
     cols = 3 if show_position else 2
     fig, axes = plt.subplots(n, cols, figsize=(4.2 * cols, 2.6 * n), squeeze=False, sharex=True)
     for j in range(n):
         c = 0
         if show_position:
-            axes[j, 0].plot(v.t, v.q[:, j], lw=0.8, color="C2")
+            axes[j, 0].plot(t, q[:, j], lw=0.8, color="C2")
             axes[j, 0].set_ylabel(f"q{j + 1} (rad)")
             c = 1
         ax = axes[j, c]
-        ax.plot(v.t, v.tau[:, j], lw=0.6, label="measured")
-        ax.plot(v.t, v.tau_pred[:, j], lw=0.9, label="predicted")
+        ax.plot(t, tau[:, j], lw=0.6, label="measured")
+        ax.plot(t, pred[:, j], lw=0.9, label="predicted")
         ax.set_ylabel(f"tau{j + 1} (N m)")
         ax.legend(loc="upper right", fontsize=7)
         ax = axes[j, c + 1]
-        ax.plot(v.t, v.residuals[:, j], lw=0.5, color="C3")
+        ax.plot(t, res[:, j], lw=0.5, color="C3")
         ax.set_ylabel(f"residual {j + 1} (N m)")
         ax.set_title(f"RMS = {v.rms[j]:.4g} N m", fontsize=8)
     for ax in axes[-1]:

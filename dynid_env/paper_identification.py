@@ -264,8 +264,9 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     v_val = validate_model(pm, theta4, recs["F1"], validation_settings())
     plot_torques(v_id_proc, out / "figure7.png",
                  title="F4 trajectory (averaged, filtered): measured, predicted, residual torques")
-    plot_torques(v_val, out / "figure8.png", show_position=True,
-                 title="Validation (F1 trajectory, raw samples): position, measured/predicted torque, residual")
+    plot_torques(v_val, out / "figure8.png", show_position=True, window=(PERIOD, 2 * PERIOD),
+                 title="Validation (F1 trajectory, raw samples, one period shown): position, measured/predicted "
+                       "torque, residual")
     rows6 = [[f"Joint{j + 1}", float(v_id.rms[j]), float(v_id_proc.rms[j]), float(v_val.rms[j]), float(noise_std[j]),
               PAPER_TABLE6["F4"][j], PAPER_TABLE6["validation"][j]] for j in range(2)]
     _write_table(out, "table6", ["joint", "F4 raw", "F4 averaged+filtered", "validation raw", "sensor noise std",
