@@ -16,14 +16,20 @@ after each solve, adds the violated ones and re-solves from there.  The grid is
 a subset of the fine grid, so both are met at the end.
 
 The Coulomb columns sgn(dq) are replaced by tanh(dq/eps) during the search
-with eps decreasing (continuation); the last stage uses eps = 1e-9, which is
-the exact sign on every sample not within 1e-8 rad/s of zero.  Every value
-reported in :class:`DesignResult` is computed with the exact model (eps = 0).
+with eps decreasing (continuation, default 0.01 then 0.003 rad/s).  All stages
+but the last run on every 4th sample with rows weighted by 2 (a quadrature of
+the full W^T W, so cond, F2 and omega2 keep their meaning); the last stage runs
+on the full grid.  Sharper eps make the sampled objective nearly piecewise
+constant in the zero crossings and SQP stalls, so the search stays smooth and
+every value reported in :class:`DesignResult` is recomputed with the exact
+model (eps = 0).
 
 Starts are random feasible points: a seeded random direction scaled into the
-limits (the feasible set is convex and contains the zero trajectory).  Start
-``i`` of seed ``s`` uses ``numpy.random.default_rng([s, i])``, so a start is
-reproducible on its own.
+limits (the feasible set is convex and contains the zero trajectory).  Each
+start screens 32 such candidates by merit, runs 20 SLSQP steps from the 4 best
+on the search grid and continues from the best of those.  Start ``i`` of seed
+``s`` uses ``numpy.random.default_rng([s, i])``, so a start is reproducible on
+its own.
 """
 
 from __future__ import annotations
@@ -50,6 +56,8 @@ TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dop
 DEFAULT_SIGN_EPS = (0.01, 0.003)
 #: weight of constraint violations in the merit used to rank candidate starts
 _SCREEN_PENALTY = 0.1
+#: rows of the coarse cover handed to SLSQP besides the near-active ones (all signals together)
+_COVER_ROWS = 600
 _log = logging.getLogger(__name__)
 
 
@@ -203,7 +211,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
                       start_scale=(0.5, 0.95), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
-                      shortlist_iterations: int = 40, progress=None, host=None, initial=None,
+                      shortlist_iterations: int = 20, progress=None, host=None, initial=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint limits.
 
@@ -450,7 +458,7 @@ class _ActiveSet:
         if n_cover is None:
             # ~1200 cover rows in all: 100 instants per signal for a 2-joint arm, fewer for
             # many joints (SLSQP's QP cost grows with rows x variables^2)
-            n_cover = max(24, 1200 // max(1, len(self.signals)))
+            n_cover = max(24, _COVER_ROWS // max(1, len(self.signals)))
         mf = problem.t_fine.shape[0]
         self.mf = mf
         stride = max(1, mf // n_cover)
@@ -628,4 +636,4 @@ def _jsonable(d: dict) -> dict:
     return out
 
 
-__all__ += ["TrajectoryLimits"]
+
