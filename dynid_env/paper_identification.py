@@ -245,17 +245,28 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
                          for label, r in results.items()}
 
     # Table 5: sensitivity to the assumed noise
-    rows5, t5 = [], {}
+    rows5, t5, spread = [], {}, {}
     for label in ("F2", "F4"):
+        ests = []
         for noise in NOISE_LEVELS:
             r = identify(recs[label], pm, settings, "wls", sigma2=np.array(noise))
+            ests.append(r.theta)
             rows5.append([label, f"({noise[0]}, {noise[1]})"] + [float(x) for x in r.theta] + ["paper"]
                          + PAPER_TABLE5[(label, noise)])
             t5[f"{label} {noise}"] = r.theta.tolist()
+        # Robustness summary: the spread of each estimate over the assumed noise levels, in %.
+        ests = np.array(ests)
+        paper = np.array([PAPER_TABLE5[(label, nz)] for nz in NOISE_LEVELS])
+        ours = 100 * np.ptp(ests, axis=0) / np.abs(ests.mean(axis=0))
+        theirs = 100 * np.ptp(paper, axis=0) / np.abs(paper.mean(axis=0))
+        spread[label] = {"ours": ours.tolist(), "paper": theirs.tolist()}
+        rows5.append([label, "spread (%)"] + [float(x) for x in ours] + ["paper"] + [float(x) for x in theirs])
     _write_table(out, "table5", ["criterion", "noise (s1, s2)"] + [f"p{k + 1}" for k in range(9)] + [""]
                  + [f"paper p{k + 1}" for k in range(9)], rows5,
-                 "Table 5: sensitivity of the F2 and F4 estimates to the assumed noise")
+                 "Table 5: sensitivity of the F2 and F4 estimates to the assumed noise",
+                 "'spread' rows: (max - min) / |mean| over the three assumed noise levels, in %.")
     summary["table5"] = t5
+    summary["table5_spread"] = spread
 
     # Table 6 and Figures 7, 8: validation of the F4 estimate
     theta4 = results["F4"].theta

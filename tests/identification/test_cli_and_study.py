@@ -68,4 +68,5 @@ def test_study_writes_tables_and_figures(tmp_path):
     for label in ("F1", "F2", "F3", "F4"):
         assert np.all(np.abs(s["table4"][label]["z"]) < 4)
     np.testing.assert_allclose(s["table6"]["validation_raw"], np.sqrt(SIGMA2), rtol=0.1)
-    assert len(s["table5"]) == 6
+    assert len(s["table5"]) == 6 and set(s["table5_spread"]) == {"F2", "F4"}
+    assert "spread (%)" in (tmp_path / "table5.md").read_text()
