@@ -24,7 +24,9 @@ torque range in RMS on a designed trajectory (tested).
 For the explicit friction to stay stable, ``physics_dt * F_c / (eps * I_min)``
 must stay below 2, where ``I_min`` is the smallest joint-space inertia.
 Torques beyond the URDF effort limits are saturated before being applied.
-URDF joint position limits act as PyBullet hard stops.
+URDF joint position limits act as PyBullet hard stops.  A link without
+``<inertial>`` is massless, as in the model (the URDF convention), although
+PyBullet's importer gives it 1 kg: the backend sets its mass to zero.
 
 Sensors
 -------
@@ -232,6 +234,7 @@ class PyBulletBackend(Backend):
         self._idx = [by_name[name][0] for name in self.model.joint_names]
         for link in [-1] + list(range(c.getNumJoints(body))):
             c.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        self._zero_massless_links()
         movable = [j for j, kind in by_name.values() if kind in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
         self._locked = [j for j in movable if j not in self._idx]
         # Joints off the model's chain are locked at 0, as the model treats them
@@ -240,6 +243,20 @@ class PyBulletBackend(Backend):
             c.resetJointState(body, j, 0.0, 0.0)
             c.setJointMotorControl2(body, j, p.POSITION_CONTROL, targetPosition=0.0, force=1e6)
         c.setJointMotorControlArray(body, self._idx, p.VELOCITY_CONTROL, forces=[0.0] * self._n)
+
+    def _zero_massless_links(self) -> None:
+        """Links without ``<inertial>`` are massless, as in the model (PyBullet would give them 1 kg)."""
+        import xml.etree.ElementTree as ET
+
+        try:
+            root = ET.parse(self.model.urdf_path).getroot()
+        except (OSError, ET.ParseError):  # the model parsed it already; nothing to fix if we cannot
+            return
+        massless = {link.get("name") for link in root.iter("link") if link.find("inertial") is None}
+        c, body = self._client, self._body
+        for j in range(c.getNumJoints(body)):
+            if c.getJointInfo(body, j)[12].decode() in massless and c.getDynamicsInfo(body, j)[0] != 0.0:
+                c.changeDynamics(body, j, mass=0.0, localInertiaDiagonal=[0.0, 0.0, 0.0])
 
     # -- Backend interface ---------------------------------------------------------------
     @property

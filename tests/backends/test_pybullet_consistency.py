@@ -9,6 +9,8 @@ URDF parser, PyBullet from its own -- two independent implementations.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -74,3 +76,32 @@ def test_substeps_average_friction_and_keep_time(planar2):
         assert st.t == pytest.approx(0.05)
         # five 1 ms physics steps: the measured torque over the step is still the applied one
         np.testing.assert_allclose(st.tau_measured, [1.0, 0.2])
+
+
+def test_links_without_inertial_are_massless_like_the_model(tmp_path):
+    """PyBullet gives a link with no <inertial> 1 kg; the model (URDF convention) none. The backend follows the model."""
+    import warnings
+
+    from dynid_env.robots import builtin_urdf_path, load_robot
+
+    text = Path(builtin_urdf_path("planar2")).read_text().replace("</robot>", """
+  <joint name="tool_joint" type="fixed"><parent link="link2"/><child link="tool"/>
+    <origin xyz="0.3 0 0" rpy="0 0 0"/></joint>
+  <link name="tool"><visual><geometry><sphere radius="0.02"/></geometry></visual></link>
+</robot>""")
+    path = tmp_path / "planar2_tool.urdf"
+    path.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the model warns that 'tool' is massless: that is the point
+        model = load_robot(str(path))
+    theta = model.theta.copy()
+    theta[[model.param_names.index(p) for p in ("FV1", "FC1", "FV2", "FC2")]] = 0.0
+    with PyBulletBackend(model=model) as backend:
+        assert backend._client.getDynamicsInfo(backend._body, 2)[0] == 0.0  # 'tool' (PyBullet said 1 kg)
+        prev = backend.reset([0.3, -0.5], [0.5, 1.0])
+        for k in range(100):
+            s = backend.step([2.0 * np.sin(0.1 * k), 0.5])
+            link = s.truth["tau_joint"] - s.truth["tau_friction"]  # what moved the links
+            tau = model.inverse_dynamics(prev.truth["q"], prev.truth["dq"], s.truth["ddq"], theta)[0]
+            np.testing.assert_allclose(link, tau, atol=1e-9)
+            prev = s
