@@ -30,6 +30,9 @@ def add_processing_arguments(p) -> None:
     g.add_argument("--skip-periods", type=int, default=1, help="periods dropped at the start (transient) [1]")
     g.add_argument("--cutoff", type=float, default=5.0, help="Butterworth cut-off in Hz; 0 disables the filter [5]")
     g.add_argument("--order", type=int, default=2, help="Butterworth order [2]")
+    g.add_argument("--no-filter-torque", action="store_true", help="filter the position only")
+    g.add_argument("--no-parallel-filter", action="store_true",
+                   help="do not give the regressor columns the torque's low-pass (biases Coulomb terms)")
     g.add_argument("--derivative", choices=("reference", "numerical", "fft"), default="reference",
                    help="velocity/acceleration source [reference]")
     g.add_argument("--savgol-window", type=int, help="Savitzky-Golay window for --derivative numerical")
@@ -42,6 +45,7 @@ def settings_from_args(args):
     average = not args.no_average
     return ProcessingSettings(period=args.period, average=average, skip_periods=args.skip_periods if average else 0,
                               filter_order=args.order, cutoff_hz=args.cutoff or None, derivative=args.derivative,
+                              filter_torque=not args.no_filter_torque, filter_regressor=not args.no_parallel_filter,
                               savgol_window=args.savgol_window, decimate=args.decimate)
 
 
