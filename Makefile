@@ -16,7 +16,7 @@ $(STAMP): $(PY) pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	OMP_NUM_THREADS=1 $(VENV)/bin/dynid model planar2 --check
+	OMP_NUM_THREADS=1 $(VENV)/bin/dynid paper --quick -o runs/paper-quick
 
 test: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m pytest -q

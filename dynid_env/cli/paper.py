@@ -1,0 +1,53 @@
+"""``dynid paper``: the paper's whole study in simulation, written to a report folder."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "paper",
+        help="reproduce the paper's tables and figures in simulation (design, noise, identification, validation)",
+        description="Run the paper's study on the built-in planar2 arm: the design study (Tables 2-3, Figures 5-6), "
+                    "noise characterisation (Figure 4), identification with each criterion's trajectory (Table 4), "
+                    "noise sensitivity (Table 5) and validation (Table 6, Figures 7-8). Writes Markdown, CSV and PNG "
+                    "to OUT, each table beside the paper's own numbers; OUT/README.md is the index.",
+    )
+    p.add_argument("-o", "--out", type=Path, default=Path("runs/paper"), help="report folder [runs/paper]")
+    p.add_argument("--quick", action="store_true", help="smoke version: 2 design starts, coarse design grid, 4 periods")
+    p.add_argument("--seed", type=int, default=0, help="seed of every start, trajectory and noise draw [0]")
+    p.add_argument("--starts", type=int, default=None, help="design starts per criterion [8; quick: 2]")
+    p.add_argument("--source", choices=("pybullet", "model"), default="pybullet",
+                   help="identification data from the simulated arm or from the model itself [pybullet]")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    from ..paper import run_paper
+
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    s = run_paper(args.out, quick=args.quick, seed=args.seed, starts=args.starts, source=args.source, progress=say)
+    med = s["design"].get("medians", {})
+    print(f"dynid paper{' --quick' if args.quick else ''}: report in {args.out}/README.md ({s['wall_time']:.0f} s)")
+    if med:
+        print("  design medians over starts: " + ", ".join(f"{k} {v:.4g}" for k, v in med.items()))
+    t4 = s["identification"].get("table4", {})
+    if t4:
+        print("  mean relative std of the WLS estimates (%): "
+              + ", ".join(f"{k} {v['mean_rel_std']:.3g}" for k, v in t4.items()) + "  (paper: F1 1.41, F2 0.81, F3 1.67, F4 1.37)")
+        worst_z = max(abs(z) for v in t4.values() for z in v["z"])
+        print(f"  largest |estimate - truth| / std over all criteria and parameters: {worst_z:.2f}")
+    t6 = s["identification"].get("table6", {})
+    if t6:
+        print("  validation RMS per joint (N m): " + ", ".join(f"{x:.4g}" for x in t6["validation_raw"])
+              + "  (paper: 0.235, 0.195)")
+    return 0
