@@ -180,24 +180,50 @@ class ExtendedKalmanFilter(Estimator):
     def _fit(self, data) -> None:
         if self.torque not in ("measurement", "input"):
             raise InputError(f"ekf: torque must be 'measurement' or 'input', got {self.torque!r}")
+        self.__dict__.pop("_ekf", None)
         theta0, tau_var, P0 = self._initial(data)
         if self.torque == "input":
             self._fit_input(data, theta0, tau_var, P0)
         else:
             self._fit_measurement(data, theta0, tau_var, P0)
 
-    def _initial(self, data):
-        n, N = data.n_dof, data.n_params
+    def partial_fit(self, data) -> "ExtendedKalmanFilter":
+        """Continue filtering with the samples of ``data`` (taken to follow the last ones); return ``self``.
+
+        The first call initialises as :meth:`fit` does; later calls keep the
+        state, its covariance and the tuning (``torque="measurement"`` only).
+        """
+        data = self._check_data(data)
+        if self.torque != "measurement":
+            raise InputError("ekf: partial_fit needs torque='measurement' (the default)")
+        if not hasattr(self, "_ekf"):
+            self._fit(data)
+        else:
+            if data.n_params != self._ekf.dim_x - 3 * data.n_dof:
+                raise InputError(f"ekf: partial_fit got {data.n_params} parameters, the state has "
+                                 f"{self._ekf.dim_x - 3 * data.n_dof}")
+            _, tau_var = self._noise(data)
+            self._fit_measurement(data, None, tau_var, None, resume=True)
+        self.param_names_ = data.param_names
+        self.n_dof_ = data.n_dof
+        return self
+
+    def _noise(self, data):
+        n = data.n_dof
         if data.t.size < 3:
             raise InputError(f"ekf: needs at least 3 samples, got {data.t.size}")
-        if not 0 < float(self.init_fraction) <= 1:
-            raise InputError(f"ekf: init_fraction must be in (0, 1], got {self.init_fraction!r}")
         if data.Sigma is not None:
             S = data.Sigma
             tau_var = (S if S.ndim == 1 else np.diag(S))[:n]
         else:
             tau_var = np.broadcast_to(np.asarray(self.tau_var, dtype=float), (n,))
-        tau_var = np.asarray(tau_var, dtype=float)
+        return n, np.asarray(tau_var, dtype=float)
+
+    def _initial(self, data):
+        n, tau_var = self._noise(data)
+        N = data.n_params
+        if not 0 < float(self.init_fraction) <= 1:
+            raise InputError(f"ekf: init_fraction must be in (0, 1], got {self.init_fraction!r}")
         if self.theta0 is None:
             k = max(int(np.ceil(self.init_fraction * data.n_samples)), int(np.ceil(3 * N / n)))
             sig = np.tile(tau_var, k)
@@ -214,7 +240,7 @@ class ExtendedKalmanFilter(Estimator):
             P0 = np.diag((float(self.p0_rel) * np.abs(theta0) + float(self.p0_abs)) ** 2)
         return theta0, tau_var, P0
 
-    def _fit_measurement(self, data, theta0, tau_var, P0) -> None:
+    def _fit_measurement(self, data, theta0, tau_var, P0, *, resume: bool = False) -> None:
         from filterpy.kalman import ExtendedKalmanFilter as _EKF
 
         model, n, N = data.model, data.n_dof, data.n_params
@@ -245,9 +271,17 @@ class ExtendedKalmanFilter(Estimator):
             W3 = data.W.reshape(t.size, n, N)
         nk, nx = 3 * n, 3 * n + N
         nz = 3 * n if use_dq else 2 * n
-        ekf = _EKF(dim_x=nx, dim_z=nz)
-        ekf.x = np.concatenate([q[0], dq0, ddq0, theta0])[:, None]
-        if self.jerk_std is not None:
+        if resume:
+            ekf = self._ekf
+            if ekf.dim_z != nz:
+                raise InputError("ekf: partial_fit data must carry the same measurements as before (dq or not)")
+            theta0 = self.theta0_
+        else:
+            ekf = _EKF(dim_x=nx, dim_z=nz)
+            ekf.x = np.concatenate([q[0], dq0, ddq0, theta0])[:, None]
+        if resume:
+            jerk_std = self.jerk_std_
+        elif self.jerk_std is not None:
             jerk_std = float(self.jerk_std)
         elif data.ddq is not None:
             jerk_std = float(np.sqrt(np.mean((np.diff(data.ddq, axis=0) / dts[:, None]) ** 2)))
@@ -257,10 +291,11 @@ class ExtendedKalmanFilter(Estimator):
             raise InputError(f"ekf: jerk_std must be positive, got {jerk_std!r}")
         self.jerk_std_ = jerk_std
         jerk2 = jerk_std**2
-        ekf.P = np.zeros((nx, nx))
-        ekf.P[:nk, :nk] = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, jerk2 * dt_nom**2),
-                                                  np.full(n, jerk2)]))
-        ekf.P[nk:, nk:] = P0
+        if not resume:
+            ekf.P = np.zeros((nx, nx))
+            ekf.P[:nk, :nk] = np.diag(np.concatenate([np.full(n, self.r_q), np.full(n, jerk2 * dt_nom**2),
+                                                      np.full(n, jerk2)]))
+            ekf.P[nk:, nk:] = P0
         # Measurements are whitened (divided by their std) so that S = H P H^T + I is
         # well conditioned for filterpy's explicit inverse (rad and N m differ by 1e5).
         r_std = np.sqrt(np.concatenate([np.full(n, self.r_q)] + ([np.full(n, self.r_dq)] if use_dq else [])
@@ -320,8 +355,9 @@ class ExtendedKalmanFilter(Estimator):
         shist = np.empty((M_s, N)) if self.keep_history else None
         start = time.perf_counter()
         for k in range(M_s):
-            if k > 0:
-                F, Q = kinematics(dts[k - 1])
+            if k > 0 or resume:
+                # A resumed batch continues one nominal step after the previous one.
+                F, Q = kinematics(dts[k - 1] if k > 0 else self._dt_last)
                 ekf.F, ekf.Q = F, Q
                 ekf.predict()  # the kinematic model is linear: filterpy's x = F x is exact here
             zk = [q[k]] + ([data.dq[k]] if use_dq else []) + [tau[k]]
@@ -331,11 +367,15 @@ class ExtendedKalmanFilter(Estimator):
             if hist is not None:
                 hist[k] = ekf.x[nk:, 0]
                 shist[k] = np.sqrt(np.clip(np.diag(ekf.P)[nk:], 0, None))
-        self.run_time_ = time.perf_counter() - start
+        elapsed = time.perf_counter() - start
+        self.run_time_ = self.run_time_ + elapsed if resume else elapsed
         self.theta0_ = theta0
         if hist is not None:
+            if resume and hasattr(self, "theta_history_"):
+                hist, shist = np.vstack([self.theta_history_, hist]), np.vstack([self.std_history_, shist])
             self.theta_history_, self.std_history_ = hist, shist
         self.state_ = ekf.x[:nk, 0].copy()
+        self._ekf, self._dt_last = ekf, dt_nom
         self._finish(data, ekf.x[nk:, 0].copy(), ekf.P[nk:, nk:].copy())
 
     def _fit_input(self, data, theta0, tau_var, P0) -> None:

@@ -132,3 +132,17 @@ def test_ekf_z_scores_are_calibrated_over_seeds(pm):
     zs = np.array(zs)
     assert np.all(np.abs(zs) < 3.5), zs
     assert np.all(np.sqrt(np.mean(zs**2, axis=0)) < 1.8), np.sqrt(np.mean(zs**2, axis=0))
+
+
+def test_ekf_partial_fit_continues_the_filter(pm, ekf_data):
+    whole = ExtendedKalmanFilter().fit(ekf_data)
+    half = ekf_data.n_samples // 2
+    online = ExtendedKalmanFilter()
+    online.partial_fit(ekf_data.subset(slice(0, half)))
+    assert online.partial_fit(ekf_data.subset(slice(half, None))) is online
+    # Same samples, same order, same start? Not the same start: the first call's
+    # initial fit sees only the first half.  Both end within their std of each other.
+    assert np.all(np.abs(online.theta_ - whole.theta_) < 1.0 * whole.std_)
+    assert online.theta_history_.shape == (ekf_data.n_samples, 9)
+    with pytest.raises(InputError, match="partial_fit needs"):
+        ExtendedKalmanFilter(torque="input").partial_fit(ekf_data)
