@@ -110,3 +110,24 @@ def test_wls_laws_row_order_and_linearity(paper_model, seed, scale):
     np.testing.assert_allclose(b.theta_, a.theta_, rtol=1e-8, atol=1e-10)
     c = WeightedLeastSquares().fit(IdentificationData(W=d.W, tau=scale * d.tau, Sigma=d.Sigma, n_dof=2))
     np.testing.assert_allclose(c.theta_, scale * a.theta_, rtol=1e-8, atol=1e-10)
+
+
+def test_cwls_matches_scipy_bounded_least_squares(paper_model):
+    # Independent solver: scipy's lsq_linear (trust-region reflective) on the whitened problem.
+    from scipy.optimize import lsq_linear
+
+    from estimators.constrained_wls import ConstrainedWLS
+
+    d = make_data(paper_model, seed=7, n_samples=400)
+    wls = WeightedLeastSquares().fit(d)
+    lo = np.full(9, -np.inf)
+    hi = np.full(9, np.inf)
+    lo[[0, 6]] = wls.theta_[[0, 6]] + 2 * wls.std_[[0, 6]]   # two active lower bounds
+    hi[2] = wls.theta_[2] - 2 * wls.std_[2]                   # one active upper bound
+    bounds = {d.param_names[i]: (None if np.isinf(lo[i]) else lo[i], None if np.isinf(hi[i]) else hi[i])
+              for i in (0, 2, 6)}
+    est = ConstrainedWLS(positive_friction=False, bounds=bounds).fit(d)
+    s = 1 / np.sqrt(d.Sigma)
+    ref = lsq_linear(d.W * s[:, None], d.tau * s, bounds=(lo, hi), tol=1e-14, lsmr_tol="auto", method="bvls")
+    np.testing.assert_allclose(est.theta_, ref.x, rtol=1e-6, atol=1e-9)
+    assert len(est.active_constraints_) == 3
