@@ -71,6 +71,8 @@ class IdentificationData:
         Sample times (s), strictly increasing.
     q, dq, ddq, tau_samples : array_like, shape (M, n_dof), optional
         Per-sample joint positions, velocities, accelerations and measured torques.
+    meta : dict, optional
+        Free-form facts for the record (not used by the built-in estimators).
 
     Notes
     -----
@@ -218,8 +220,10 @@ class Estimator:
         Estimated parameters.
     ``cov_`` (n_params, n_params)
         Their covariance.
+    ``std_`` (n_params,)
+        Standard deviations ``sqrt(diag(cov_))``.
     ``rel_std_`` (n_params,)
-        Relative standard deviation in percent, ``100 * sqrt(diag(cov_)) / |theta_|``.
+        Relative standard deviation in percent, ``100 * std_ / |theta_|`` (inf where theta_ is 0).
     ``residuals_`` (n_rows,)
         ``tau - W @ theta_`` on the fitted data.
     ``sigma2_`` (n_dof,)
