@@ -542,11 +542,14 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             if viol <= 1e-10:
                 break
             failed = not res.success and res.status != 9  # 9: iteration limit, worth another round
-            if (viol > 1e-3 and failed) or not moved:
+            if not moved or (viol > 0.05 and not res.success):
                 # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint) and left the
-                # limits behind, or is stuck: pull the trajectory back inside by scaling it and move on
+                # limits far behind, or is stuck: pull the trajectory back inside by scaling it; rows are
+                # added only where the pulled-back trajectory touches its bounds (a far-out point would
+                # bloat the active set)
                 _repair_limits(problem, v, n_aux, form, ev)
-                break
+                if failed or not moved:
+                    break
             active.add_near(v[:problem.n_z], 0.02)
         active.add_near(v[:problem.n_z], 0.05)
     if active.max_violation(v[:problem.n_z]) > 0:
