@@ -9,7 +9,7 @@ from dynid_env.design_problem import DesignProblem
 from dynid_env.errors import InfeasibleError, InputError
 from dynid_env.paper_model import Planar2PaperModel
 from dynid_env.trajectory import TrajectoryLimits
-from plugins.criterion import RankOneRows
+from plugins.criterion import Criterion, RankOneRows
 
 LIM = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
 # per-joint variances scaled by 200/2000 so that F2 keeps the scale of the paper's M = 2000 setup
@@ -121,3 +121,22 @@ def test_criterion_resolution():
         resolve_criterion(Condition(), {"x": 1})
     with pytest.raises(TypeError, match="unknown option 'bogus'"):
         design_trajectory(Planar2PaperModel(), "cond", bogus=1)
+
+
+class _LogDetNoGradient(Criterion):
+    """A third-party-style criterion: value only, no gradient, no formulation override."""
+
+    name = "logdet_no_gradient"
+    needs_sigma = True
+
+    def evaluate(self, W, *, Sigma=None):
+        sign, logdet = np.linalg.slogdet(W.T @ (W / Sigma[:, None]))
+        return float(-logdet) if sign > 0 else float("inf")
+
+
+def test_a_plain_criterion_without_gradient_needs_no_special_case(model):
+    res = design_trajectory(model, _LogDetNoGradient, maxiter=30, sign_eps=(0.01,), **SMALL)
+    s = res.best
+    assert s.feasible
+    assert s.value == pytest.approx(s.criteria["dopt"], rel=1e-9)
+    assert s.value < -70.0          # random starts sit near -60
