@@ -69,7 +69,7 @@ def _backend_metadata(backend) -> dict:
     meta = {"backend": type(backend).name, "deterministic": backend.deterministic,
             "control_rate": 1.0 / backend.control_dt}
     for attr in ("physics_dt", "torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
-                 "coulomb_eps", "velocity_source"):
+                 "coulomb_eps_per_joint", "velocity_source"):
         value = getattr(backend, attr, None)
         if value is not None:
             meta[attr] = value.tolist() if isinstance(value, np.ndarray) else value

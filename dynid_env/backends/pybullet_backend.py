@@ -14,15 +14,17 @@ every physics step (default 1 kHz) the link receives
     \tau_{link} = \operatorname{sat}(\tau_{cmd}) - \bigl(F_v\,\dot q + F_c \tanh(\dot q / \varepsilon)\bigr)
 
 with :math:`F_v, F_c` the model's ``FV``/``FC`` parameters.  The Coulomb term
-is smoothed by ``tanh`` (``coulomb_eps`` :math:`\varepsilon`, default
-0.003 rad/s) because PyBullet integrates explicitly: a discontinuous
+is smoothed by ``tanh`` because PyBullet integrates explicitly: a discontinuous
 :math:`\operatorname{sgn}` would chatter at zero velocity.  The smoothing is
-stiction-free (the arm never sticks).  The identification model uses
-:math:`\operatorname{sgn}`; the two differ only while
-:math:`|\dot q| \lesssim 3\varepsilon`, which costs well under 1e-3 of the
-torque range in RMS on a designed trajectory (tested).
-For the explicit friction to stay stable, ``physics_dt * F_c / (eps * I_min)``
-must stay below 2, where ``I_min`` is the smallest joint-space inertia.
+stiction-free (the arm never sticks).  Its velocity scale is chosen per joint:
+``coulomb_eps`` :math:`\varepsilon` (default 0.003 rad/s) is a floor, raised
+for the joints that need it until the linearised explicit update
+:math:`\dot q^+ = (I - \Delta t\,M^{-1}\operatorname{diag}(F_c/\varepsilon))\,\dot q`
+has gain at most :attr:`PyBulletBackend.FRICTION_GAIN_LIMIT` (1.5; 2 is the
+stability limit) over 64 sampled configurations, so that an arm at rest does
+not chatter (planar2: :math:`\varepsilon = (0.0051, 0.0083)` rad/s).  The
+sensor model below makes this choice invisible to identification.
+
 Torques beyond the URDF effort limits are saturated before being applied.
 URDF joint position limits act as PyBullet hard stops.  A link without
 ``<inertial>`` is massless, as in the model (the URDF convention), although
@@ -30,12 +32,24 @@ PyBullet's importer gives it 1 kg: the backend sets its mass to zero.
 
 Sensors
 -------
-* **Torque.**  The sensor sits at the joint output, between the actuator and
-  the joint bearing: it reads the saturated commanded torque, i.e. exactly the
-  torque that the identification model :math:`\tau = Y(q,\dot q,\ddot q)\,\theta`
-  (friction included) predicts along the motion; plus seeded Gaussian noise
-  (``torque_noise_std``, N*m, per joint) and a constant ``torque_bias``.
-  Over a control step with several physics steps the reading is the mean.
+* **Torque.**  The sensor sits at the joint output, between the actuator
+  (motor + drive) and the joint bearing whose friction the model identifies,
+  and reads the torque that the identification model
+  :math:`\tau = Y(q,\dot q,\ddot q)\,\theta` (friction included, with
+  :math:`\operatorname{sgn}`) predicts for the simulated motion:
+
+  .. math:: \tau_{sensor} = \operatorname{sat}(\tau_{cmd})
+            + F_c\bigl(\operatorname{sgn}\dot q - \tanh(\dot q/\varepsilon)\bigr)
+
+  i.e. the torque that moved the links (:math:`\operatorname{sat}(\tau_{cmd})`
+  minus the simulator's friction) plus the model's friction.  The ``tanh``
+  regularisation is a numerical device of the simulator, not a property of the
+  arm: it perturbs the motion slightly near velocity reversals but never the
+  torque-motion relation that identification relies on.  Away from
+  :math:`|\dot q| \lesssim 3\varepsilon` the reading equals the saturated
+  command.  Then seeded Gaussian noise (``torque_noise_std``, N*m, per joint)
+  and a constant ``torque_bias`` are added.  Over a control step with several
+  physics steps the reading is the mean.
 * **Position.**  An incremental encoder on the motor: ``encoder_counts`` counts
   per motor revolution behind a reduction ``gear_ratio`` give a joint
   resolution of :math:`2\pi / (\text{counts} \cdot \text{ratio})` rad; the
@@ -52,9 +66,10 @@ Ground truth (``state.truth``)
 ``q``, ``dq``: noise-free state at ``state.t``; ``ddq``: mean acceleration
 over the step just taken, :math:`(\dot q_{k+1} - \dot q_k)/\Delta t` (belongs,
 like ``tau_measured``, to the state the step started from); ``tau_joint``:
-the noise-free sensor torque; ``tau_friction``: the mean friction torque the
-simulator applied over the step.  With ideal sensors (the default) a reading and
-its truth are the same array object.  Treat both as read-only.
+the noise-free sensor torque; ``tau_applied``: the saturated actuator torque;
+``tau_friction``: the mean friction torque the simulator applied over the step.
+With ideal sensors (the default) a reading and its truth are the same array
+object.  Treat both as read-only.
 """
 
 from __future__ import annotations
@@ -124,7 +139,8 @@ class PyBulletBackend(Backend):
     velocity : {"simulator", "encoder", "none"}
         Source of ``state.dq``.
     coulomb_eps : float
-        Velocity scale (rad/s) of the ``tanh`` Coulomb friction.
+        Smallest velocity scale (rad/s) of the ``tanh`` Coulomb friction; the
+        scale used per joint is :attr:`coulomb_eps_per_joint`.
     seed : int, optional
         Seed of the sensor-noise generator (``reset(seed=...)`` re-seeds it).
     """
@@ -179,6 +195,7 @@ class PyBulletBackend(Backend):
         self._vmax = np.asarray(model.limits.velocity, dtype=float)
         self._fv = np.asarray(model.friction_viscous, dtype=float).copy()
         self._fc = np.asarray(model.friction_coulomb, dtype=float).copy()
+        self.coulomb_eps_per_joint = self._stable_eps(self.coulomb_eps)
         self._seed = options.get("seed")
         self._rng = np.random.default_rng(self._seed)
         self._noisy_tau = bool(np.any(self.torque_noise_std > 0))
@@ -192,6 +209,8 @@ class PyBulletBackend(Backend):
         self._state_lo = tuple(self._lower_l + (-self._vmax).tolist())
         self._state_hi = tuple(self._upper_l + self._vmax_l)
         self._fv_l, self._fc_l = self._fv.tolist(), self._fc.tolist()
+        self._eps_l = self.coulomb_eps_per_joint.tolist()
+        self._band_l = (20.0 * self.coulomb_eps_per_joint).tolist()
         if self._resolution is not None:
             self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
 
@@ -220,6 +239,34 @@ class PyBulletBackend(Backend):
         self._t_steps = None  # None until reset
 
     # -- set-up ---------------------------------------------------------------------
+    #: largest eigenvalue allowed for the linearised explicit friction update (2 is the
+    #: stability limit of ``dq+ = (I - dt M^-1 diag(Fc/eps)) dq``; 1.5 decays in a few steps)
+    FRICTION_GAIN_LIMIT = 1.5
+
+    def _stable_eps(self, eps: float) -> np.ndarray:
+        """Per-joint tanh scale: ``eps``, raised where needed so that the explicit Coulomb update
+        near zero velocity decays instead of chattering (see the module docstring)."""
+        n = self._n
+        mass_matrix = getattr(self.model, "mass_matrix", None)
+        eps_j = np.full(n, eps)
+        if not np.any(self._fc > 0) or mass_matrix is None:
+            return eps_j
+        lo = np.where(np.isfinite(self._lower), self._lower, -np.pi)
+        hi = np.where(np.isfinite(self._upper), self._upper, np.pi)
+        q = np.vstack([np.zeros(n), np.random.default_rng(0).uniform(lo, hi, size=(63, n))])
+        m_inv = np.linalg.inv(mass_matrix(q))
+        for _ in range(20):  # raise the offending joints' scale until the gain is within the limit
+            d = np.sqrt(self._physics_dt * self._fc / eps_j)
+            gain = np.linalg.eigvalsh(d[:, None] * m_inv * d[None, :])[:, -1]
+            worst = int(np.argmax(gain))
+            if gain[worst] <= self.FRICTION_GAIN_LIMIT * (1 + 1e-9):
+                break
+            # the joint contributing most to the worst eigenvector gets a larger scale
+            vec = np.linalg.eigh(d[:, None] * m_inv[worst] * d[None, :])[1][:, -1]
+            share = vec ** 2
+            eps_j = eps_j * (1.0 + share * (gain[worst] / self.FRICTION_GAIN_LIMIT - 1.0))
+        return eps_j
+
     def _setup_joints(self, p) -> None:
         c, body = self._client, self._body
         by_name = {}
@@ -291,7 +338,7 @@ class PyBulletBackend(Backend):
         self._t_steps = 0
         self._q_meas_prev = None
         zeros = [0.0] * self._n
-        state = self._state(zeros, zeros, self._dq_l, zeros, 0)
+        state = self._state(zeros, zeros, zeros, self._dq_l, 0)
         state.truth = {"q": state.truth["q"], "dq": state.truth["dq"]}
         state.tau_measured = np.zeros(self._n)  # nothing applied yet: no sensor noise either
         return state
@@ -313,28 +360,43 @@ class PyBulletBackend(Backend):
         effort = self._effort_l
         sat = [e if x > e else (-e if x < -e else x) for x, e in zip(tau, effort)]
         status = 1 if sat != tau else 0  # Status.TORQUE_SATURATED
-        fv, fc, eps = self._fv_l, self._fc_l, self.coulomb_eps
+        fv, fc, eps = self._fv_l, self._fc_l, self._eps_l
         tanh = math.tanh
         dq_start = self._dq_l
         if self._n_sub == 1:
-            f_mean = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, dq_start)]
+            f_mean = [a * v + c * tanh(v / e) for a, c, e, v in zip(fv, fc, eps, dq_start)]
             self._set_torques(forces=[s - x for s, x in zip(sat, f_mean)])
             self._step_sim()
             self._q_l, self._dq_l, _, _ = zip(*self._get_states())  # = self._read(), inlined
+            # the reading adds what the model's friction (sgn) needs instead of the simulator's
+            # (tanh); beyond 20 eps tanh is 1.0 in double precision, so only a reversal costs it
+            if all(map(_lt, self._band_l, map(abs, dq_start))):
+                sensor = sat
+            else:
+                sensor = [s + c * ((v > 0.0) - (v < 0.0) - tanh(v / e)) for s, c, e, v in zip(sat, fc, eps, dq_start)]
         else:
             f_sum = [0.0] * self._n
+            corr = [0.0] * self._n
             for _ in range(self._n_sub):
-                f = [a * v + c * tanh(v / eps) for a, c, v in zip(fv, fc, self._dq_l)]
+                dq = self._dq_l
+                th = [tanh(v / e) for v, e in zip(dq, eps)]
+                f = [a * v + c * t for a, c, v, t in zip(fv, fc, dq, th)]
                 self._set_torques(forces=[s - x for s, x in zip(sat, f)])
                 self._step_sim()
                 self._read()
                 f_sum = [x + y for x, y in zip(f_sum, f)]
+                corr = [x + c * ((v > 0.0) - (v < 0.0) - t) for x, c, v, t in zip(corr, fc, dq, th)]
             f_mean = [x / self._n_sub for x in f_sum]
+            sensor = [s + x / self._n_sub for s, x in zip(sat, corr)]
         self._t_steps += 1
-        return self._state(sat, f_mean, dq_start, sat, status)
+        return self._state(sensor, sat, f_mean, dq_start, status)
 
-    def _state(self, tau_joint, f_mean, dq_start, tau_sensor, status) -> BackendState:
-        """Sensor readings and truth from the current simulator state, in one numpy allocation."""
+    def _state(self, sensor, applied, f_mean, dq_start, status) -> BackendState:
+        """Sensor readings and truth from the current simulator state, in one numpy allocation.
+
+        ``sensor``: noise-free sensor torque; ``applied``: saturated actuator torque;
+        ``f_mean``: friction the simulator applied; ``dq_start``: velocity at the step's start.
+        """
         q_l, dq_l = self._q_l, self._dq_l
         inv_dt = 1.0 / self._control_dt
         n = self._n
@@ -342,17 +404,19 @@ class PyBulletBackend(Backend):
         limits = _STATUS[status | self._limit_status()]
         t = self._t_steps * self._control_dt
         if self._ideal:
-            # Ideal sensors read the truth: one array serves as both (layout tau | q | dq | ddq | friction).
-            buf = np.array([*tau_sensor, *q_l, *dq_l, *ddq, *f_mean])
+            # Ideal sensors read the truth: one array serves as both
+            # (layout tau_measured | q | dq | ddq | friction | applied).
+            buf = np.array([*sensor, *q_l, *dq_l, *ddq, *f_mean, *applied])
             tau_meas, q, dq = buf[:n], buf[n:2 * n], buf[2 * n:3 * n]
-            return BackendState(t, q, dq, tau_meas, limits, {"tau_joint": tau_meas, "q": q, "dq": dq,
-                                                             "ddq": buf[3 * n:4 * n], "tau_friction": buf[4 * n:]})
-        # layout: tau_measured | q_measured | dq_measured | tau_joint | q | dq | ddq | friction
+            return BackendState(t, q, dq, tau_meas, limits, {
+                "tau_joint": tau_meas, "q": q, "dq": dq, "ddq": buf[3 * n:4 * n],
+                "tau_friction": buf[4 * n:5 * n], "tau_applied": buf[5 * n:]})
+        # layout: tau_measured | q_measured | dq_measured | tau_joint | q | dq | ddq | friction | applied
         if self._resolution is not None:
             q_enc = [round(v * k) * r for v, k, r in zip(q_l, self._inv_resolution_l, self._resolution_l)]
         else:
             q_enc = q_l
-        buf = np.array([*tau_sensor, *q_enc, *dq_l, *tau_joint, *q_l, *dq_l, *ddq, *f_mean])
+        buf = np.array([*sensor, *q_enc, *dq_l, *sensor, *q_l, *dq_l, *ddq, *f_mean, *applied])
         tau_meas, q_meas, dq_meas = buf[:n], buf[n:2 * n], buf[2 * n:3 * n]
         if self._has_bias:
             tau_meas += self.torque_bias
@@ -362,9 +426,9 @@ class PyBulletBackend(Backend):
             q_meas += self.position_noise_std * self._rng.standard_normal(n)
         if self.velocity_source != "simulator":
             dq_meas = self._measure_dq(q_meas)
-        return BackendState(t, q_meas, dq_meas, tau_meas, limits,
-                            {"tau_joint": buf[3 * n:4 * n], "q": buf[4 * n:5 * n], "dq": buf[5 * n:6 * n],
-                             "ddq": buf[6 * n:7 * n], "tau_friction": buf[7 * n:]})
+        return BackendState(t, q_meas, dq_meas, tau_meas, limits, {
+            "tau_joint": buf[3 * n:4 * n], "q": buf[4 * n:5 * n], "dq": buf[5 * n:6 * n],
+            "ddq": buf[6 * n:7 * n], "tau_friction": buf[7 * n:8 * n], "tau_applied": buf[8 * n:]})
 
     def close(self) -> None:
         client, self._client = self._client, None

@@ -33,8 +33,9 @@ def test_planar2_paper_trajectory_consistency(planar2):
         rec = run_experiment(backend, traj, periods=1, log_rate=100.0)
     rel = _rms_over_range(rec, planar2, rec.extras["truth_ddq"])
     assert np.all(rel <= 1e-3), rel
-    # the only mismatch is the tanh-vs-sgn Coulomb band: it is far below the target
-    assert np.all(rel <= 5e-4), rel
+    # the sensor reads the model's torque for the simulated motion: agreement is to rounding,
+    # which checks PyBullet's rigid-body dynamics against the model's regressor
+    assert np.all(rel <= 1e-10), rel
     # with the reference's accelerations (what a user has without differentiating) the
     # residual is dominated by tracking, still a few 1e-3 at most
     assert np.all(_rms_over_range(rec, planar2, rec.ddq_ref) <= 3e-3)
@@ -45,37 +46,46 @@ def test_kuka_consistency(kuka):
     with PyBulletBackend(model=kuka) as backend:
         rec = run_experiment(backend, traj, periods=1, log_rate=1000.0)
     rel = _rms_over_range(rec, kuka, rec.extras["truth_ddq"])
-    assert np.all(rel <= 1e-3), rel
+    assert np.all(rel <= 1e-10), rel
 
 
 def test_link_torque_matches_pybullet_inverse_dynamics(planar2):
-    """Applied minus friction is what accelerates the links: PyBullet's own ID agrees to 1e-9."""
+    """Applied minus friction is what accelerates the links (PyBullet's own ID agrees to 1e-9);
+    the sensor adds the model's friction to that, with sgn."""
     with PyBulletBackend(model=planar2, encoder_counts=None) as backend:
         state = backend.reset([0.4, -0.7], [1.0, -2.0])
         cid = backend._client._client
+        fv, fc, eps = planar2.friction_viscous, planar2.friction_coulomb, backend.coulomb_eps_per_joint
         for k in range(200):
             tau = np.array([3.0 * np.sin(0.03 * k), 1.0 * np.cos(0.05 * k)])
             new = backend.step(tau)
-            link = new.truth["tau_joint"] - new.truth["tau_friction"]
+            link = new.truth["tau_applied"] - new.truth["tau_friction"]
             ref = p.calculateInverseDynamics(backend._body, list(state.truth["q"]), list(state.truth["dq"]),
                                              list(new.truth["ddq"]), physicsClientId=cid)
             np.testing.assert_allclose(link, ref, atol=1e-9)
-            # friction applied: Fv dq + Fc tanh(dq/eps) at the start of the step
             dq = state.truth["dq"]
-            f = planar2.friction_viscous * dq + planar2.friction_coulomb * np.tanh(dq / backend.coulomb_eps)
-            np.testing.assert_allclose(new.truth["tau_friction"], f, atol=1e-12)
+            # friction applied: Fv dq + Fc tanh(dq/eps) at the start of the step
+            np.testing.assert_allclose(new.truth["tau_friction"], fv * dq + fc * np.tanh(dq / eps), atol=1e-12)
+            # the sensor: PyBullet's link torque plus the model's friction
+            np.testing.assert_allclose(new.tau_measured, np.asarray(ref) + fv * dq + fc * np.sign(dq), atol=1e-9)
+            np.testing.assert_array_equal(new.truth["tau_applied"], tau)
             state = new
 
 
 def test_substeps_average_friction_and_keep_time(planar2):
     with PyBulletBackend(model=planar2, control_dt=5e-3, encoder_counts=None) as backend:
         assert backend.control_dt == 5e-3
-        backend.reset([0.3, 0.2])
+        prev = backend.reset([0.3, 0.2])
         for k in range(10):
             st = backend.step([1.0, 0.2])
+            if k < 9:
+                prev = st
         assert st.t == pytest.approx(0.05)
-        # five 1 ms physics steps: the measured torque over the step is still the applied one
-        np.testing.assert_allclose(st.tau_measured, [1.0, 0.2])
+        np.testing.assert_allclose(st.truth["tau_applied"], [1.0, 0.2])
+        # five 1 ms physics steps: the reading is the mean over them, close to the model's
+        # torque at the step's start with the mean acceleration (the state moves within the step)
+        tau = planar2.inverse_dynamics(prev.truth["q"], prev.truth["dq"], st.truth["ddq"])[0]
+        np.testing.assert_allclose(st.tau_measured, tau, atol=0.05)
 
 
 def test_links_without_inertial_are_massless_like_the_model(tmp_path):
@@ -101,7 +111,7 @@ def test_links_without_inertial_are_massless_like_the_model(tmp_path):
         prev = backend.reset([0.3, -0.5], [0.5, 1.0])
         for k in range(100):
             s = backend.step([2.0 * np.sin(0.1 * k), 0.5])
-            link = s.truth["tau_joint"] - s.truth["tau_friction"]  # what moved the links
+            link = s.truth["tau_applied"] - s.truth["tau_friction"]  # what moved the links
             tau = model.inverse_dynamics(prev.truth["q"], prev.truth["dq"], s.truth["ddq"], theta)[0]
             np.testing.assert_allclose(link, tau, atol=1e-9)
             prev = s

@@ -118,3 +118,28 @@ def test_bad_options_and_inputs(planar2):
         with pytest.raises(ShapeError):
             b.step([0.0, 0.0, 0.0])
     b.close()  # idempotent
+
+
+def test_coulomb_friction_does_not_chatter_at_rest(planar2):
+    """Holding a pose with gravity compensation from a small velocity: the motion dies out smoothly.
+
+    With the floor eps = 0.003 rad/s alone, joint 2 (effective inertia down to 1/88 kg m^2) would
+    flip its velocity sign every millisecond forever; the per-joint scale prevents that.
+    """
+    with PyBulletBackend(model=planar2, coulomb_eps=0.003) as b:
+        eps = b.coulomb_eps_per_joint
+        np.testing.assert_allclose(eps, [0.0051, 0.0083], atol=2e-4)
+        q0 = np.array([0.8, 0.6])
+        hold = planar2.inverse_dynamics(q0, np.zeros(2), np.zeros(2))[0]
+        b.reset(q0, [0.0, 0.05])
+        dq = np.array([b.step(hold).truth["dq"] for _ in range(2000)])
+    assert np.sqrt(np.mean(dq[-500:] ** 2)) < 1e-4
+    assert (np.diff(np.sign(dq[-500:, 1])) != 0).sum() < 5
+    with PyBulletBackend(model=planar2, coulomb_eps=0.05) as b:  # a larger floor is kept
+        np.testing.assert_allclose(b.coulomb_eps_per_joint, 0.05)
+    # the floor alone chatters (this is what the raised scale is for)
+    with PyBulletBackend(model=planar2) as b:
+        b.coulomb_eps_per_joint[:] = b._eps_l[:] = [0.003, 0.003]
+        b.reset(q0, [0.0, 0.05])
+        dq = np.array([b.step(hold).truth["dq"] for _ in range(1000)])
+    assert (np.diff(np.sign(dq[-500:, 1])) != 0).sum() > 100
