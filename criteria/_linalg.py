@@ -55,8 +55,24 @@ def sigma_inv_times(W: np.ndarray, Sigma) -> np.ndarray:
     raise ShapeError(f"expected Sigma 1-D (rows,) or 2-D (rows, rows), got shape {S.shape}")
 
 
+#: use the Gram-matrix route while lambda_min/lambda_max of W^T W exceeds this (cond(W) < 1e4)
+GRAM_RATIO = 1e-8
+
+
 def singular(W: np.ndarray):
-    """Thin SVD ``(U, s, Vt)`` with singular values descending."""
+    """Thin SVD ``(U, s, Vt)`` with singular values descending.
+
+    For a tall ``W`` that is not too ill-conditioned the eigen-decomposition of
+    the small ``W^T W`` is several times cheaper than an SVD of ``W``; its
+    relative error in ``s`` is about ``1e-16 * cond(W)^2``, so it is used only
+    while ``cond(W) < 1e4`` (error < 1e-8), and the SVD otherwise.
+    """
+    if W.shape[0] >= 4 * W.shape[1]:
+        lam, V = np.linalg.eigh(W.T @ W)
+        if lam[0] > GRAM_RATIO * lam[-1] > 0:
+            s = np.sqrt(lam[::-1])
+            V = V[:, ::-1]
+            return (W @ V) / s, s, V.T
     return np.linalg.svd(W, full_matrices=False)
 
 
