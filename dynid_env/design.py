@@ -45,7 +45,7 @@ from scipy.optimize import minimize
 from .design_problem import DesignProblem
 from .errors import InfeasibleError, InputError
 from .input_checks import reject_unknown
-from .trajectory import FourierTrajectory, TrajectoryLimits
+from .trajectory import FourierTrajectory
 
 __all__ = ["design_trajectory", "DesignResult", "DesignStart", "resolve_criterion", "evaluate_all_criteria",
            "TABLE1_CRITERIA"]
