@@ -210,7 +210,7 @@ def evaluate_all_criteria(W, Sigma=None, *, host=None, extra=None) -> dict:
 def design_trajectory(model, criterion="cond", *, options: dict | None = None, limits=None, n_harmonics: int = 5,
                       period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
-                      start_scale=(0.5, 0.95), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
+                      start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
                       shortlist_iterations: int = 20, progress=None, host=None, initial=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint limits.
