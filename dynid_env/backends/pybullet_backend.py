@@ -210,7 +210,6 @@ class PyBulletBackend(Backend):
         self._state_hi = tuple(self._upper_l + self._vmax_l)
         self._fv_l, self._fc_l = self._fv.tolist(), self._fc.tolist()
         self._eps_l = self.coulomb_eps_per_joint.tolist()
-        self._band_l = (20.0 * self.coulomb_eps_per_joint).tolist()
         if self._resolution is not None:
             self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
 
@@ -365,15 +364,13 @@ class PyBulletBackend(Backend):
         dq_start = self._dq_l
         if self._n_sub == 1:
             f_mean = [a * v + c * tanh(v / e) for a, c, e, v in zip(fv, fc, eps, dq_start)]
-            self._set_torques(forces=[s - x for s, x in zip(sat, f_mean)])
+            link = [s - x for s, x in zip(sat, f_mean)]  # the torque that moves the links
+            self._set_torques(forces=link)
             self._step_sim()
             self._q_l, self._dq_l, _, _ = zip(*self._get_states())  # = self._read(), inlined
-            # the reading adds what the model's friction (sgn) needs instead of the simulator's
-            # (tanh); beyond 20 eps tanh is 1.0 in double precision, so only a reversal costs it
-            if all(map(_lt, self._band_l, map(abs, dq_start))):
-                sensor = sat
-            else:
-                sensor = [s + c * ((v > 0.0) - (v < 0.0) - tanh(v / e)) for s, c, e, v in zip(sat, fc, eps, dq_start)]
+            # the reading: link torque plus the model's friction (sgn), see the module docstring
+            sensor = [x + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
+                      for x, a, c, v in zip(link, fv, fc, dq_start)]
         else:
             f_sum = [0.0] * self._n
             corr = [0.0] * self._n
