@@ -398,7 +398,11 @@ class PyBulletBackend(Backend):
         inv_dt = 1.0 / self._control_dt
         n = self._n
         ddq = [(b - a) * inv_dt for a, b in zip(dq_start, dq_l)]
-        limits = _STATUS[status | self._limit_status()]
+        x = q_l + dq_l  # the common case of _limit_status(), inlined: all within limits
+        if all(map(_lt, self._state_lo, x)) and all(map(_le, x, self._state_hi)):
+            limits = _STATUS[status]
+        else:
+            limits = _STATUS[status | self._limit_status()]
         t = self._t_steps * self._control_dt
         if self._ideal:
             # Ideal sensors read the truth: one array serves as both
