@@ -318,22 +318,23 @@ class TorqueArmEnv(gym.Env):
     def step(self, action):
         if self._state is None:
             raise InputError("step() called before reset(); call env.reset() first")
-        # Validation on Python floats: for a few joints this is much cheaper than
-        # numpy ufuncs (see benchmarks/env_speed.py).
+        # Validation on Python floats: for a few joints this is much cheaper than numpy ufuncs
+        # (see benchmarks/env_speed.py).  NaN fails every comparison and inf the finite bounds,
+        # so an action inside the box is finite; anything else takes the careful path.
+        n = self.n_dof
         try:
             a = action.tolist() if isinstance(action, np.ndarray) else [float(v) for v in action]
-            total = sum(a)  # also rejects nested sequences (list + int raises TypeError)
-        except (TypeError, ValueError) as exc:
-            raise ShapeError(f"expected an action of shape ({self.n_dof},) (joint torques), "
+            inside = len(a) == n and all(map(_le, self._low_l, a)) and all(map(_le, a, self._high_l))
+        except (TypeError, ValueError) as exc:  # nested or non-numeric
+            raise ShapeError(f"expected an action of shape ({n},) (joint torques), "
                              f"got {np.shape(action) if isinstance(action, np.ndarray) else action!r}") from exc
-        if len(a) != self.n_dof:
-            raise ShapeError(f"expected an action of shape ({self.n_dof},) (joint torques), got {np.shape(action)}")
-        if not math.isfinite(total):
+        clipped = False
+        if not inside:
+            if len(a) != n:
+                raise ShapeError(f"expected an action of shape ({n},) (joint torques), got {np.shape(action)}")
             for j, v in enumerate(a):
                 if not math.isfinite(v):
                     raise NonFiniteError(f"action[{j}] (joint {j + 1}) is {v!r}; actions must be finite torques")
-        clipped = False
-        if not (all(map(_le, self._low_l, a)) and all(map(_le, a, self._high_l))):
             for j, (v, lo, hi) in enumerate(zip(a, self._low_l, self._high_l)):
                 if v < lo or v > hi:
                     if self.out_of_box == "raise":
