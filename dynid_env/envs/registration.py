@@ -29,5 +29,8 @@ def register_envs() -> None:
             entry_point="dynid_env.envs.torque_arm:TorqueArmEnv",
             max_episode_steps=20_000,
             nondeterministic=nondeterministic,
+            # TorqueArmEnv refuses step() before reset() itself (InputError) and renders before
+            # reset, so Gymnasium's OrderEnforcing wrapper would only add a call per step.
+            order_enforce=False,
             kwargs=kwargs,
         )

@@ -279,3 +279,12 @@ def test_information_reward_with_the_paper_model():
     env.close()
     with pytest.raises(InputError, match="linear model of the arm's 2 joints"):
         TorqueArmEnv(reward="information", information_model=object())
+
+
+def test_step_before_reset_is_refused_without_order_enforcing():
+    env = gym.make(ENV_ID)
+    try:
+        with pytest.raises(InputError, match="before reset"):
+            env.step(np.zeros(2))
+    finally:
+        env.close()
