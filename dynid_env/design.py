@@ -211,7 +211,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
                       start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
-                      shortlist_iterations: int = 20, progress=None, host=None, initial=None,
+                      shortlist_iterations: int = 20, finalists: int = 1, progress=None, host=None, initial=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint limits.
 
@@ -246,6 +246,10 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         ``shortlist`` best by merit (objective + 0.1 x constraint violations),
         runs ``shortlist_iterations`` SLSQP steps from each on the search grid and
         continues from the best.  ``screen=1`` gives a plain random start.
+    finalists : int
+        With ``finalists > 1`` that many shortlisted points are first converged on
+        the search grid and the best continues (slightly better optima of
+        multi-modal criteria for ~1.5x the time; default 1).
     progress : callable(index, starts, DesignStart) or None
         Called after each start (the CLI draws its progress bar with it).
     initial : FourierTrajectory or None
@@ -290,7 +294,8 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
             cands = _screened_starts(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride,
                                      keep=shortlist)
             z0, nit_short = _shortlist(problem, crit, cands, eps=sign_eps[0], stride=search_stride,
-                                       iterations=shortlist_iterations)
+                                       iterations=shortlist_iterations, finalists=finalists, maxiter=maxiter,
+                                       ftol=ftol)
         run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
                         search_stride=search_stride)
         run["nit"] += nit_short
@@ -361,28 +366,43 @@ def _screened_starts(problem: DesignProblem, crit, rng, start_scale, screen: int
     return [z for _, _, z in scored[:max(1, int(keep))]] or [_random_start(problem, rng, start_scale)]
 
 
-def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterations: int):
-    """Run ``iterations`` SLSQP steps from each candidate on the search grid; return the best end point.
+def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterations: int, finalists: int = 1,
+               maxiter: int = 300, ftol: float = 1e-10):
+    """Run ``iterations`` SLSQP steps from each candidate on the search grid and return the best end point.
 
     Ranked by the formulation's merit at the end point (objective + 0.1 * violations).
+    With ``finalists > 1`` the best few are then converged on the search grid
+    (first continuation stage) and the best of those is returned.
     """
     if len(candidates) == 1:
         return candidates[0], 0
-    best, best_z, nit = np.inf, candidates[0], 0
-    for z0 in candidates:
-        run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=iterations, ftol=1e-8,
-                        search_stride=stride, max_rounds=1, final_full_grid=False)
-        nit += run["nit"]
-        grid = _view(problem, stride)
-        form = _formulation(crit, grid)
-        v = run["v"]
+    grid = _view(problem, stride)
+    form = _formulation(crit, grid)
+
+    def merit(v):
         W = grid.observation_matrix(v[:problem.n_z], sign_eps=eps)
         aux = v[problem.n_z:]
         c = np.asarray(form.constraints(W, aux), dtype=float)
-        merit = form.objective(W, aux) + _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
-        if math.isfinite(merit) and merit < best:
-            best, best_z = merit, v[:problem.n_z]
-    return best_z, nit
+        m = form.objective(W, aux) + _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
+        return m if math.isfinite(m) else np.inf
+
+    scored, nit = [], 0
+    for k, z0 in enumerate(candidates):
+        run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=iterations, ftol=1e-8,
+                        search_stride=stride, max_rounds=1, final_full_grid=False)
+        nit += run["nit"]
+        scored.append((merit(run["v"]), k, run["v"][:problem.n_z]))
+    scored.sort(key=lambda m: (m[0], m[1]))
+    if finalists <= 1:
+        return scored[0][2], nit
+    final = []
+    for m, k, z0 in scored[:finalists]:
+        run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=maxiter, ftol=ftol,
+                        search_stride=stride, final_full_grid=False)
+        nit += run["nit"]
+        final.append((merit(run["v"]), k, run["v"][:problem.n_z]))
+    final.sort(key=lambda m: (m[0], m[1]))
+    return final[0][2], nit
 
 
 class _Evaluator:

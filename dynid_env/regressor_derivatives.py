@@ -5,9 +5,9 @@ ways, fastest first:
 
 * the model's own ``regressor_state_derivatives(q, dq, ddq, *, sign_eps)`` if it has one;
 * closed form for :class:`~dynid_env.paper_model.Planar2PaperModel` (below);
-* generic: complex step for q and dq (the regressors are complex-step safe
-  when ``sign_eps > 0``), and a real difference for ddq, exact because every
-  rigid-body regressor is affine in ddq.
+* generic: complex step (the regressors are complex-step safe when
+  ``sign_eps > 0``) in every state component, the perturbed copies batched
+  into few regressor calls.
 
 All return ``Y`` of shape (M, n, N_b) and ``D`` of shape (3n, M, n, N_b) where
 ``D[k*n + j]`` is the derivative with respect to state ``k`` (0 q, 1 dq, 2 ddq)
@@ -36,21 +36,33 @@ def regressor_state_derivatives(model, q, dq, ddq, *, sign_eps: float):
     return _generic(model, q, dq, ddq, sign_eps)
 
 
+#: samples per batched regressor call in the generic path (bounds the complex temporaries)
+BATCH_SAMPLES = 1024
+
+
 def _generic(model, q, dq, ddq, sign_eps):
-    n = q.shape[1]
-    Y = model.regressor(q, dq, ddq, sign_eps=sign_eps)
-    D = np.empty((3 * n,) + Y.shape)
+    """Complex step in every state component, batched: the ``3n`` perturbed copies of the
+    samples go through as few regressor calls as memory allows (a serial-chain regressor
+    loops over links, not samples, so one long call is far cheaper than ``3n`` short ones).
+    Exact for ddq too (the regressor is affine in ddq)."""
+    m, n = q.shape
     h = 1e-30
-    for j in range(n):
-        for k, base in ((0, q), (1, dq)):
-            pert = base.astype(complex)
-            pert[:, j] += 1j * h
-            args = [q, dq, ddq]
-            args[k] = pert
-            D[k * n + j] = model.regressor(*args, sign_eps=sign_eps).imag / h
-        step = ddq.copy()
-        step[:, j] += 1.0
-        D[2 * n + j] = model.regressor(q, dq, step, sign_eps=sign_eps) - Y
+    per_call = max(1, BATCH_SAMPLES // max(m, 1))  # perturbed copies per call
+    states = (q, dq, ddq)
+    D = None
+    Y = None
+    comps = [(k, j) for k in range(3) for j in range(n)]
+    for start in range(0, len(comps), per_call):
+        chunk = comps[start:start + per_call]
+        batch = [np.tile(s.astype(complex), (len(chunk), 1)) for s in states]
+        for c, (k, j) in enumerate(chunk):
+            batch[k][c * m:(c + 1) * m, j] += 1j * h
+        Yc = model.regressor(*batch, sign_eps=sign_eps)
+        if D is None:
+            D = np.empty((3 * n, m) + Yc.shape[1:])
+            Y = Yc[:m].real.copy()
+        for c, (k, j) in enumerate(chunk):
+            D[k * n + j] = Yc[c * m:(c + 1) * m].imag / h
     return Y, D
 
 
