@@ -7,9 +7,17 @@ Example::
 ``--noise`` takes the torque-sensor noise standard deviations in N*m, one per
 joint (``2.25,0.22``) or one for all, ``off`` (default), or ``paper`` for the
 paper's residual variances 5.0832 and 0.0499 N²m² (planar2 only).
+Every run goes through the safety supervisor (:mod:`dynid_env.safety`): the
+trajectory is checked against the position, velocity, acceleration and torque
+limits on a fine grid before any motion, commands are clamped to the torque
+limits, and a limit breach, lost or stale data or NaN stops the arm
+(``--on-stop zero`` or ``hold``).  ``--backend network --address HOST:PORT``
+drives a real controller through the network bridge (docs/real-robot.md).
+
 Progress is reported per period on stderr; the summary goes to stdout.  If the
 run stops early (a backend error, a safety stop), the samples recorded so far
-are still written to the output, with ``metadata["complete"] = False``.
+are still written to the output, with ``metadata["complete"] = False`` and the
+reason in ``metadata["stop_reason"]``; the exit status is then 2.
 """
 
 from __future__ import annotations
@@ -64,6 +72,11 @@ def register(subparsers) -> None:
     p.add_argument("--log-rate", type=float, default=100.0, help="logging rate in Hz (default 100)")
     p.add_argument("--controller", choices=("computed_torque", "pid"), default="computed_torque")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed (default 0)")
+    p.add_argument("--address", help="HOST:PORT of the robot controller, for --backend network")
+    p.add_argument("--on-stop", choices=("zero", "hold"), default="zero",
+                   help="what the safety supervisor does when it stops the arm (default zero torque)")
+    p.add_argument("--refuse-over-torque", action="store_true",
+                   help="stop instead of clamping when a command exceeds the torque limits")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
@@ -71,7 +84,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..backends import get_backend_class
     from ..controllers import PID, ComputedTorque
-    from ..experiment import run_experiment
+    from ..safe_run import run_supervised
     from ..robots import load_robot
     from ..trajectory import FourierTrajectory
 
@@ -87,11 +100,19 @@ def run(args) -> int:
     counts = {"model": "model", "off": None}.get(args.encoder_counts)
     if counts is None and args.encoder_counts != "off":
         counts = _floats(args.encoder_counts, "--encoder-counts")[0]
-    options = dict(model=model, control_dt=1.0 / args.control_rate, torque_noise_std=parse_noise(args.noise, model.n_dof),
-                   torque_bias=bias[0] if len(bias) == 1 else bias, position_noise_std=args.position_noise,
-                   encoder_counts=counts)
-    # physics at 1 kHz when the control period is a multiple of 1 ms, else at the control rate
-    options["physics_dt"] = options["control_dt"] / max(1, round(1000.0 / args.control_rate))
+    if args.backend == "network":
+        if not args.address:
+            raise InputError("--backend network needs --address HOST:PORT of the robot controller")
+        options = dict(model=model, address=args.address)
+    else:
+        if args.address:
+            raise InputError("--address applies to --backend network only")
+        options = dict(model=model, control_dt=1.0 / args.control_rate,
+                       torque_noise_std=parse_noise(args.noise, model.n_dof),
+                       torque_bias=bias[0] if len(bias) == 1 else bias, position_noise_std=args.position_noise,
+                       encoder_counts=counts)
+        # physics at 1 kHz when the control period is a multiple of 1 ms, else at the control rate
+        options["physics_dt"] = options["control_dt"] / max(1, round(1000.0 / args.control_rate))
     backend = get_backend_class(args.backend)(**options)
     controller = PID(feedforward=model) if args.controller == "pid" else ComputedTorque(model)
 
@@ -101,20 +122,20 @@ def run(args) -> int:
                   file=sys.stderr, flush=True)
 
     try:
-        rec = run_experiment(backend, trajectory, periods=args.periods, controller=controller,
-                             log_rate=args.log_rate, seed=args.seed, progress=progress,
-                             metadata={"trajectory_file": args.trajectory, "noise": args.noise})
+        rec = run_supervised(backend, trajectory, model=model, periods=args.periods, out_path=args.output,
+                             controller=controller, log_rate=args.log_rate, seed=args.seed, progress=progress,
+                             metadata={"trajectory_file": args.trajectory, "noise": args.noise},
+                             on_stop=args.on_stop,
+                             on_torque_limit="refuse" if args.refuse_over_torque else "clamp")
     except DynIdError as exc:
-        # nothing recorded is lost: the partial recording (metadata complete = False) is saved
-        partial = getattr(exc, "partial_recording", None)
-        if partial is not None:
-            partial.save(args.output)
-            print(f"dynid collect: stopped; saved the partial recording ({partial.n_samples} samples, "
-                  f"marked incomplete) to {args.output}", file=sys.stderr)
+        # nothing recorded is lost: run_supervised saved the partial recording (marked incomplete)
+        saved = getattr(exc, "saved_path", None)
+        if saved is not None:
+            print(f"dynid collect: stopped; saved the partial recording ({exc.partial_recording.n_samples} "
+                  f"samples, marked incomplete) to {saved}", file=sys.stderr)
         raise
     finally:
         backend.close()
-    rec.save(args.output)
     print(f"wrote {args.output}: {rec.n_samples} samples x {rec.n_dof} joints, {rec.n_periods} periods "
           f"at {rec.sample_rate:g} Hz")
     return 0

@@ -62,7 +62,7 @@ from gymnasium import spaces
 
 from plugins.backend import Backend, Status
 
-from ..errors import InputError, NonFiniteError, ShapeError
+from ..errors import InputError, NonFiniteError, SafetyStop, ShapeError
 from ..input_checks import reject_unknown
 
 __all__ = ["TorqueArmEnv"]
@@ -125,13 +125,20 @@ class TorqueArmEnv(gym.Env):
         :math:`\\delta` of the information reward.
     render_mode : {None, "rgb_array"}
     render_size : (width, height) of rendered frames.
+    safety : None, bool or dict
+        Put a :class:`~dynid_env.safety.SafetySupervisor` between the env and
+        the backend (a dict gives its options, e.g. ``{"on_stop": "hold"}``).
+        Default ``None``: on for nondeterministic (real, network) backends, off
+        for simulators.  With a supervisor, a ``reference`` that violates the
+        limits is refused when the env is built, and a safety stop ends the
+        episode (``terminated=True``, ``info["termination_reason"]``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     _OPTIONS = ("robot", "urdf", "tip_link", "backend", "backend_options", "reward", "reference",
                 "action_mode", "out_of_box", "q0", "sigma2", "information_prior", "information_model",
-                "render_mode", "render_size")
+                "render_mode", "render_size", "safety")
 
     def __init__(self, **options: Any) -> None:
         reject_unknown(options, "TorqueArmEnv", self._OPTIONS)
@@ -159,12 +166,15 @@ class TorqueArmEnv(gym.Env):
 
         self.backend = self._make_backend(options.get("backend", "pybullet"), robot, options.get("tip_link"),
                                           dict(options.get("backend_options") or {}))
+        self.backend = self._supervise(self.backend, options.get("safety"))
         self.model = getattr(self.backend, "model", None)
         self._backend_step = _unchecked_step(self.backend)
         n = self.n_dof = self.backend.n_dof
         self.dt = self.backend.control_dt
         if self.reference is not None:
             self._plan_reference()
+            if self.supervised:
+                self.backend.check_trajectory(self.reference)  # refuse before any motion
         self._q0 = self._default_q0(options.get("q0"))
         self._build_spaces()
         self._setup_information(options.get("sigma2"), float(options.get("information_prior", 1e-6)),
@@ -189,6 +199,22 @@ class TorqueArmEnv(gym.Env):
 
             backend_options["model"] = load_robot(robot, tip_link=tip_link)
         return cls(**backend_options)
+
+    def _supervise(self, backend: Backend, safety) -> Backend:
+        from ..safety import SafetySupervisor
+
+        if isinstance(backend, SafetySupervisor):
+            self.supervised = True
+            return backend
+        if safety is None:
+            safety = not getattr(backend, "deterministic", True)
+        if safety is False:
+            self.supervised = False
+            return backend
+        if safety is not True and not isinstance(safety, dict):
+            raise InputError(f"safety must be None, True, False or a dict of SafetySupervisor options, got {safety!r}")
+        self.supervised = True
+        return SafetySupervisor(backend, **(safety if isinstance(safety, dict) else {}))
 
     def _plan_reference(self) -> None:
         from ..experiment import reference_grid
@@ -345,7 +371,10 @@ class TorqueArmEnv(gym.Env):
         tau = [v * e for v, e in zip(a, self._effort_l)] if self.action_mode == "normalized" else a
         prev = self._state
         dq_prev = self._dq
-        state = self._backend_step(tau)
+        try:
+            state = self._backend_step(tau)
+        except SafetyStop as exc:
+            return self._safety_stop(exc, tau, clipped)
         self._k += 1
         # The common case (velocity measured, no reference) is written out here rather than
         # through _velocity/_observation/_terminated/_info: each call costs ~2 % of a step.
@@ -368,6 +397,16 @@ class TorqueArmEnv(gym.Env):
         if reason:
             info["termination_reason"] = reason
         return obs, reward, terminated, False, info
+
+    def _safety_stop(self, exc, tau, clipped):
+        """A supervisor stop ends the episode: the last observation, no reward, the reason in info."""
+        state, dq = self._state, self._dq
+        obs = np.concatenate((state.q, dq, state.tau_measured)) if self.reference is None else self._observation(state, dq)
+        info = {"t": float(state.t), "status": int(state.status), "action_clipped": clipped,
+                "tau_commanded": np.array(tau), "termination_reason": f"safety stop ({exc.reason})",
+                "safety_stop": str(exc)}
+        self._state = None  # the supervisor refuses further steps until reset
+        return obs, 0.0, True, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -32,9 +32,16 @@ def _factory(name, planar2):
 
 @pytest.mark.parametrize("name", get_host().backends.names())
 def test_every_discovered_backend_conforms(name, planar2):
+    if name == "network":  # needs a robot to talk to: a loopback robot server on 127.0.0.1
+        from dynid_env.network.backend import NetworkBackend
+        from dynid_env.network.server import RobotServer
+
+        with RobotServer() as server:
+            check_backend(lambda: NetworkBackend(address=server.address))
+        return
     factory = _factory(name, planar2)
-    if factory is None:
-        pytest.skip(f"backend {name!r} needs configuration this test does not know (tested by its own suite)")
+    assert factory is not None, (f"backend {name!r} is registered but this test does not know how to build it; "
+                                 "add a factory to _factory()")
     check_backend(factory)
 
 

@@ -218,7 +218,9 @@ def test_network_env_passes_check_env_against_a_loopback_robot():
         host, port = server.address
         env = gym.make("dynid_env/TorqueArmNetwork-v0", backend_options={"address": f"{host}:{port}"})
         try:
-            assert env.spec.nondeterministic and env.unwrapped.backend.name == "network"
+            # a real (nondeterministic) backend is supervised by default
+            assert env.spec.nondeterministic and env.unwrapped.supervised
+            assert env.unwrapped.backend.name == "safety" and env.unwrapped.backend.backend.name == "network"
             # the checker's render/close checks make a second env; the robot serves one client at a time
             check_env(env.unwrapped, skip_render_check=True, skip_close_check=True)
         finally:
@@ -288,3 +290,24 @@ def test_step_before_reset_is_refused_without_order_enforcing():
             env.step(np.zeros(2))
     finally:
         env.close()
+
+
+def test_supervised_env_refuses_a_bad_reference_and_ends_the_episode_on_a_stop():
+    from dynid_env.errors import SafetyStop
+    from dynid_env.trajectory import FourierTrajectory
+
+    # a = 6 rad/s at 0.05 Hz: |dq| reaches 6 > 5.2 rad/s
+    fast = FourierTrajectory(a=[[6.0], [0.0]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0)
+    with pytest.raises(SafetyStop, match="velocity"):
+        TorqueArmEnv(reference=fast, safety=True)
+    env = TorqueArmEnv(safety={"position_margin": 0.0})
+    assert env.supervised and not TorqueArmEnv().supervised  # simulators are unsupervised by default
+    env.reset(seed=0, options={"q0": [3.13, 0.0], "dq0": [4.0, 0.0]})
+    for _ in range(200):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(2))
+        if terminated:
+            break
+    assert terminated and info["termination_reason"].startswith("safety stop (")
+    with pytest.raises(InputError, match="reset"):
+        env.step(np.zeros(2))
+    env.close()

@@ -77,3 +77,25 @@ def test_collect_saves_the_partial_recording_when_stopped(tmp_path, capsys, monk
     err = capsys.readouterr().err
     assert "saved the partial recording (100 samples, marked incomplete)" in err and "link lost" in err
     assert Recording.load(out).metadata["complete"] is False
+
+
+def test_collect_refuses_an_unsafe_trajectory_before_any_motion(tmp_path, capsys):
+    from dynid_env.cli import main
+    from dynid_env.trajectory import FourierTrajectory
+
+    fast = FourierTrajectory(a=[[6.0], [0.0]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0)  # |dq| = 6 > 5.2
+    path = fast.save_json(tmp_path / "fast.json")
+    out = tmp_path / "rec.npz"
+    assert main(["collect", str(path), "-o", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "velocity" in err and "joint 1" in err
+    assert not out.exists()  # nothing moved, nothing recorded
+
+
+def test_collect_network_backend_needs_an_address(tmp_path, capsys):
+    from dynid_env.cli import main
+    from dynid_env.trajectory import FourierTrajectory
+
+    path = FourierTrajectory(a=[[0.1], [0.1]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0).save_json(tmp_path / "t.json")
+    assert main(["collect", str(path), "-o", str(tmp_path / "r.npz"), "--backend", "network"]) == 2
+    assert "--address" in capsys.readouterr().err

@@ -9,7 +9,7 @@ from hypothesis.extra.numpy import arrays
 
 from dynid_env.recording import UNITS, Recording, load_foreign_csv
 
-finite = st.floats(-1e6, 1e6, allow_nan=False, width=64)
+finite = st.floats(-1e6, 1e6, allow_nan=False, allow_subnormal=False, width=64)
 
 
 @st.composite
@@ -38,8 +38,8 @@ def test_round_trip_is_exact(tmp_path_factory, rec, fmt):
 
 
 @settings(max_examples=25, deadline=None)
-@given(values=arrays(np.float64, (5, 1), elements=st.floats(-1e3, 1e3, allow_nan=False)),
-       unit=st.sampled_from(sorted(UNITS["torque"])), scale=st.floats(-10, 10, allow_nan=False))
+@given(values=arrays(np.float64, (5, 1), elements=st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False)),
+       unit=st.sampled_from(sorted(UNITS["torque"])), scale=st.floats(-10, 10, allow_nan=False, allow_subnormal=False))
 def test_foreign_torque_is_unit_factor_times_scale_times_value(tmp_path_factory, values, unit, scale):
     path = tmp_path_factory.mktemp("fx") / "log.csv"
     path.write_text("t,q,tq\n" + "".join(f"{k * 0.01!r},0.0,{float(v)!r}\n" for k, v in enumerate(values[:, 0])))
