@@ -3,7 +3,7 @@ r"""The ``"pybullet"`` backend: a simulated torque-sensed arm.
 Physics
 -------
 The arm (any fixed-base URDF, ``planar2`` by default) is loaded with
-``URDF_USE_INERTIA_FROM_FILE`` into a private :class:`pybullet_utils.bullet_client.BulletClient`
+``URDF_USE_INERTIA_FROM_FILE`` into a private :class:`~dynid_env.bullet_client.PrivateBulletClient`
 (so several backends coexist in one process).  PyBullet's default velocity
 motors are disabled (``VELOCITY_CONTROL`` with ``force=0``) and every link and
 joint damping is zeroed, so the only dissipation is the friction we add.  At
@@ -155,7 +155,7 @@ class PyBulletBackend(Backend):
     def __init__(self, **options) -> None:
         reject_unknown(options, "PyBulletBackend", self._OPTIONS)
         import pybullet as p
-        from pybullet_utils import bullet_client
+        from ..bullet_client import PrivateBulletClient
 
         self._client = None
         self.model = model = resolve_model(options.get("model"), options.get("urdf"), options.get("tip_link"))
@@ -213,8 +213,8 @@ class PyBulletBackend(Backend):
         if self._resolution is not None:
             self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
 
-        self._client = bullet_client.BulletClient(connection_mode=p.GUI if self.gui else p.DIRECT)
-        self._cid = cid = self._client._client
+        self._client = PrivateBulletClient(p.GUI if self.gui else p.DIRECT)
+        self._cid = cid = self._client.client_id
         try:
             self._body = self._client.loadURDF(model.urdf_path, useFixedBase=True,
                                                flags=p.URDF_USE_INERTIA_FROM_FILE)

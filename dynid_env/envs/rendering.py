@@ -27,7 +27,7 @@ class ArmViewer:
 
     def __init__(self, urdf_path, joint_names, width: int = 320, height: int = 240) -> None:
         import pybullet as p
-        from pybullet_utils import bullet_client
+        from ..bullet_client import PrivateBulletClient
 
         if urdf_path is None:
             raise InputError("rendering needs a robot model with a URDF (this backend has none)")
@@ -35,7 +35,7 @@ class ArmViewer:
             raise InputError(f"render_size must be at least 8 x 8 pixels, got {width} x {height}")
         self._p = p
         self.width, self.height = int(width), int(height)
-        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self._client = PrivateBulletClient(p.DIRECT)
         self._body = self._client.loadURDF(urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
         by_name = {self._client.getJointInfo(self._body, j)[1].decode(): j
                    for j in range(self._client.getNumJoints(self._body))}
