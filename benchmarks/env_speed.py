@@ -27,11 +27,11 @@ import numpy as np
 
 def raw_loop_rate(n_steps: int) -> float:
     import pybullet as p
-    from pybullet_utils import bullet_client
+    from dynid_env.bullet_client import PrivateBulletClient
 
     from dynid_env.robots import builtin_urdf_path
 
-    client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+    client = PrivateBulletClient(p.DIRECT)
     cid = client._client
     body = client.loadURDF(builtin_urdf_path("planar2"), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
     idx = [0, 1]
