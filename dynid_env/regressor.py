@@ -140,7 +140,7 @@ def standard_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarra
     n, m, npj = model.n_dof, q.shape[0], model.n_per_joint
     Rs, O, Z, Wv, DW, Av = kinematics(model, q, dq, ddq)
     dtype = Rs.dtype
-    Yt = np.zeros((n, n * npj, m), dtype)  # sample axis last while filling
+    Y = np.zeros((m, n, n * npj), dtype)
     prismatic = model._prismatic
     for i in range(n):
         R = Rs[i]
@@ -157,16 +157,18 @@ def standard_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarra
             Sl[prismatic[: i + 1], 3:] = zl[prismatic[: i + 1]]
         k = i * npj
         # A is block sparse: moment rows feed columns 0-8, force rows columns 6-9
-        Yt[: i + 1, k:k + 9] = np.einsum("jkm,kcm->jcm", Sl[:, :3], A[:3, :9])
-        Yt[: i + 1, k + 6:k + 10] += np.einsum("jkm,kcm->jcm", Sl[:, 3:], A[3:, 6:])
+        blk = np.einsum("jkm,kcm->mjc", Sl[:, :3], A[:3, :9])
+        blk[:, :, 6:] += np.einsum("jkm,kcm->mjc", Sl[:, 3:], A[3:, 6:9])
+        Y[:, : i + 1, k:k + 9] = blk
+        Y[:, : i + 1, k + 9] = np.einsum("jkm,km->mj", Sl[:, 3:], A[3:, 9])
     for j in range(n):  # joint-space terms: friction and actuator
         k = j * npj
-        Yt[j, k + 10] = dq[:, j]
-        Yt[j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
+        Y[:, j, k + 10] = dq[:, j]
+        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
         extra = k + 12
         if model.rotor_inertia:
-            Yt[j, extra] = ddq[:, j]
+            Y[:, j, extra] = ddq[:, j]
             extra += 1
         if model.coulomb_offset:
-            Yt[j, extra] = 1.0
-    return np.ascontiguousarray(Yt.transpose(2, 0, 1))
+            Y[:, j, extra] = 1.0
+    return Y
