@@ -482,7 +482,14 @@ class _ActiveSet:
         mf = problem.t_fine.shape[0]
         self.mf = mf
         stride = max(1, mf // n_cover)
-        self.rows = [set(range(0, mf, stride)) for _ in self.signals]
+        self.cover = set(range(0, mf, stride))
+        self.rows = [set(self.cover) for _ in self.signals]
+
+    def prune(self, z, keep: float = 0.1) -> None:
+        """Drop rows that are neither in the cover nor within ``keep`` (relative) of their bound at ``z``."""
+        for i, v in enumerate(self.relative_values(z)):
+            near = set(np.flatnonzero(v > 1.0 - keep).tolist())
+            self.rows[i] = (self.rows[i] & near) | self.cover
 
     def relative_values(self, z):
         """``sign*s(t)/bound`` on the fine grid per signal (feasible when <= 1)."""
@@ -495,7 +502,7 @@ class _ActiveSet:
         added = 0
         for rows, v in zip(self.rows, self.relative_values(z)):
             peak = (v >= np.roll(v, 1)) & (v >= np.roll(v, -1)) & (v > 1.0 - delta)
-            idx = np.flatnonzero(peak | (v > 1.0))
+            idx = np.flatnonzero(peak)  # the peak and its neighbours cover a violated stretch
             new = set()
             for off in (-8, -3, -1, 0, 1, 3, 8):
                 new.update(((idx + off) % self.mf).tolist())
@@ -537,7 +544,9 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     active.add_near(z0, 0.2)
     bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
     nit, status, success = 0, "not run", False
-    for eps, stride in stages:
+    for n_stage, (eps, stride) in enumerate(stages):
+        if n_stage:
+            active.prune(v[:problem.n_z])
         grid = _view(problem, stride)
         form = _formulation(crit, grid)
         ev.set_grid(grid, form, eps)
