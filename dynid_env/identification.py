@@ -26,6 +26,7 @@ import numpy as np
 from plugins.estimator import IdentificationData
 
 from .errors import InputError, RecordingError
+from .json_safe import to_jsonable
 from .processing import ProcessedData, ProcessingSettings, process_recording
 
 __all__ = ["IdentificationResult", "identify", "build_data", "resolve_model", "expand_sigma", "MODEL_KINDS",
@@ -174,14 +175,14 @@ class IdentificationResult:
     def to_dict(self) -> dict:
         return {
             "format": RESULT_FORMAT, "version": 1, "estimator": self.estimator,
-            "estimator_options": _jsonable(self.estimator_options), "param_names": list(self.param_names),
+            "estimator_options": to_jsonable(self.estimator_options), "param_names": list(self.param_names),
             "theta": [float(x) for x in self.theta], "cov": [[float(x) for x in r] for r in self.cov],
             "std": [float(x) for x in self.std], "rel_std": [_num(x) for x in self.rel_std],
             "sigma2": [float(x) for x in self.sigma2],
             "sigma2_assumed": None if self.sigma2_assumed is None else [float(x) for x in self.sigma2_assumed],
             "processing": self.processing.to_dict(), "model": dict(self.model), "n_samples": int(self.n_samples),
             "n_periods": int(self.n_periods), "truth": None if self.truth is None else [float(x) for x in self.truth],
-            "extras": _jsonable(self.extras),
+            "extras": to_jsonable(self.extras),
         }
 
     @classmethod
@@ -215,20 +216,6 @@ class IdentificationResult:
         except json.JSONDecodeError as exc:
             raise RecordingError(f"{path} is not valid JSON: {exc}") from exc
         return cls.from_dict(d)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _estimator_class(estimator, host):

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import NonFiniteError, RecordingError, ShapeError
+from .json_safe import to_jsonable
 
 __all__ = ["Recording", "load_foreign_csv", "FORMAT", "FORMAT_VERSION", "UNITS"]
 
@@ -54,20 +55,6 @@ _SECTIONS = {
     "ddq_ref": ("ddq_ref", "angular_acceleration"),
 }
 UNITS["angular_acceleration"] = {"rad/s^2": 1.0, "rad/s2": 1.0, "deg/s^2": math.pi / 180.0, "deg/s2": math.pi / 180.0}
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 @dataclass
@@ -151,7 +138,7 @@ class Recording:
                 raise RecordingError(f"period_boundaries must increase within [0, {m}], got {b.tolist()}")
             self.period_boundaries = b
         try:
-            json.dumps(_jsonable(self.metadata))
+            json.dumps(to_jsonable(self.metadata))
         except TypeError as exc:
             raise RecordingError(f"metadata must be JSON-serialisable: {exc}") from exc
 
@@ -266,7 +253,7 @@ class Recording:
         path = Path(path)
         arrays = {"format": np.array(FORMAT), "version": np.array(FORMAT_VERSION), "t": self.t,
                   "joint_names": np.array(self.joint_names),
-                  "metadata_json": np.array(json.dumps(_jsonable(self.metadata)))}
+                  "metadata_json": np.array(json.dumps(to_jsonable(self.metadata)))}
         for name in JOINT_FIELDS:
             if getattr(self, name) is not None:
                 arrays[name] = getattr(self, name)
@@ -310,7 +297,7 @@ class Recording:
         cols = self.columns()
         header = ["t"] + [f"{name}_{j + 1}" for name in cols for j in range(self.n_dof)]
         table = np.column_stack([self.t] + list(cols.values()))
-        meta = {"metadata": _jsonable(self.metadata), "joint_names": self.joint_names,
+        meta = {"metadata": to_jsonable(self.metadata), "joint_names": self.joint_names,
                 "period_boundaries": None if self.period_boundaries is None else self.period_boundaries.tolist(),
                 "extras": list(self.extras)}
         with open(path, "w", newline="") as fh:
@@ -599,7 +586,7 @@ def load_foreign_csv(path, mapping, *, sampling_tolerance: float = 0.5) -> Recor
     try:
         t0 = float(t_raw[0])
         meta = dict(spec.get("metadata", {}))
-        meta.update({"source": str(path), "t0": t0, "mapping": _jsonable({k: v for k, v in spec.items() if k != "metadata"})})
+        meta.update({"source": str(path), "t0": t0, "mapping": to_jsonable({k: v for k, v in spec.items() if k != "metadata"})})
         rec = Recording(t=t_raw - t0, joint_names=spec.get("joint_names"), metadata=meta,
                         sampling_tolerance=sampling_tolerance, **arrays)
     except RecordingError as exc:

@@ -13,3 +13,20 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("DYNID_HYPOTHESIS_PROFILE", "ci"))
+
+
+import pytest  # noqa: E402
+
+from dynid_env.robots import load_robot  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def planar2():
+    """The built-in planar2 model (shared by every folder's tests)."""
+    return load_robot("planar2")
+
+
+@pytest.fixture(scope="session")
+def kuka():
+    """pybullet_data's KUKA iiwa model."""
+    return load_robot("kuka_iiwa")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 import pytest
-from backend_helpers import excitation
+from trajectory_helpers import excitation
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.experiment import run_experiment

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from env_helpers import excitation
+from trajectory_helpers import excitation
 from gymnasium.utils.env_checker import check_env
 
 import dynid_env  # noqa: F401  (registers the env)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from experiment_helpers import excitation
+from trajectory_helpers import excitation
 
 from dynid_env.cli import main
 from dynid_env.cli.collect import parse_noise

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from experiment_helpers import excitation
+from trajectory_helpers import excitation
 
 from dynid_env import __version__
 from dynid_env.backends.fake_backend import FakeBackend

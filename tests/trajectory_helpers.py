@@ -1,4 +1,4 @@
-"""Helpers for the backends tests (a module with a unique name, importable from this folder's tests)."""
+"""Trajectories for the tests (importable from every test folder: tests/ is on sys.path through tests/conftest.py)."""
 
 from __future__ import annotations
 
