@@ -48,7 +48,8 @@ def test_env_finds_the_network_backend_by_name(server, monkeypatch):
     monkeypatch.setattr(plugins.registry, "_default_host", host)
     env = TorqueArmEnv(backend="network", backend_options={"address": f"127.0.0.1:{server.address[1]}"})
     try:
-        assert isinstance(env.backend, NetworkBackend) and env.n_dof == 2
+        # a real robot is supervised by default: the supervisor wraps the network backend
+        assert env.supervised and isinstance(env.backend.backend, NetworkBackend) and env.n_dof == 2
         assert episode(env, 5).shape[0] == 6
     finally:
         env.close()
