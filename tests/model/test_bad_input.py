@@ -114,3 +114,22 @@ def test_limit_overrides_are_checked():
         load_robot("planar2", limits={"accel": 3.0})
     with pytest.raises(ShapeError, match="limits.velocity"):
         load_robot("planar2", limits={"velocity": [1.0, 2.0, 3.0]})
+
+
+def test_optional_rotor_inertia_and_offset_columns():
+    model = load_robot("planar2", rotor_inertia=True, coulomb_offset=True)
+    assert model.per_joint_names[-2:] == ("IA", "OFF") and model.n_params == 2 * 14
+    assert model.param_names[12:14] == ["IA1", "OFF1"]
+    rng = np.random.default_rng(0)
+    q, dq, ddq = rng.standard_normal((3, 5, 2))
+    Y = model.regressor(q, dq, ddq)
+    np.testing.assert_array_equal(Y[:, 0, 12], ddq[:, 0])     # IA1 multiplies ddq1 on joint 1 only
+    np.testing.assert_array_equal(Y[:, 1, 12], 0.0)
+    np.testing.assert_array_equal(Y[:, 1, 27], 1.0)           # OFF2 is a constant torque on joint 2
+    base = load_robot("planar2")
+    np.testing.assert_allclose(Y[:, :, [c for c in range(28) if c % 14 < 12]], base.regressor(q, dq, ddq))
+    # the mass matrix gains the rotor inertia on its diagonal and ignores the offset
+    theta = model.theta.copy()
+    theta[12], theta[13] = 0.4, 1.0
+    M = model.mass_matrix(q, theta)
+    np.testing.assert_allclose(M - base.mass_matrix(q), np.broadcast_to(np.diag([0.4, 0.0]), M.shape), atol=1e-12)
