@@ -1,4 +1,4 @@
-"""``dynid collect``: run a designed trajectory on the simulated arm and save the recording.
+"""``dynid collect``: run a designed trajectory on the simulated (or a real) arm and save the recording.
 
 Example::
 
@@ -56,7 +56,7 @@ def parse_noise(text: str, n_dof: int) -> list[float]:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("collect", help="run a trajectory on the simulated arm and record it",
+    p = subparsers.add_parser("collect", help="run a trajectory on the simulated or real arm (safety-supervised) and record it",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("trajectory", help="trajectory JSON (as written by `dynid design` / FourierTrajectory.save_json)")
     p.add_argument("-o", "--output", required=True, help="recording to write (.npz or .csv)")
