@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
-from plugins.criterion import Criterion, check_option
-
 from ._linalg import as_w, column_norm_ratio_and_grad, cond_and_grad
+from ._weighted import WeightedCondition
 
 
-class GautierKhalil(Criterion):
+class GautierKhalil(WeightedCondition):
     r"""Condition number plus the ratio of the largest to the smallest column norm (Table 1 row 3).
 
     .. math:: F(W) = \omega_1\,\operatorname{cond}(W) + \omega_2\,\frac{\max_g \lVert W_{:,g}\rVert_2}{\min_g \lVert W_{:,g}\rVert_2}
@@ -25,14 +22,7 @@ class GautierKhalil(Criterion):
 
     name = "gautier_khalil"
     aliases = ("cond_balance",)
-    defaults = {"omega1": 1.0, "omega2": 1.0}
     summary = "omega1 cond(W) + omega2 max/min column norm (Gautier-Khalil)"
-
-    def _validate(self) -> None:
-        for key in ("omega1", "omega2"):
-            v = self.options[key]
-            check_option(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
-                         f"expected {key} >= 0 for criterion {self.name!r}, got {v!r}")
 
     def evaluate(self, W, *, Sigma=None) -> float:
         W = as_w(W)

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
-from plugins.criterion import Criterion, check_option
-
 from ._linalg import as_w, cond_and_grad, lambda_min_and_grad
+from ._weighted import WeightedCondition
 
 
-class PresseGautier(Criterion):
+class PresseGautier(WeightedCondition):
     r"""Condition number plus the inverse smallest eigenvalue (Table 1 row 4).
 
     .. math:: F(W) = \omega_1\,\operatorname{cond}(W) + \omega_2 / \lambda_{\min}(W^T W)
@@ -20,14 +17,7 @@ class PresseGautier(Criterion):
 
     name = "presse_gautier"
     aliases = ("cond_lambda_min",)
-    defaults = {"omega1": 1.0, "omega2": 1.0}
     summary = "omega1 cond(W) + omega2/lambda_min(W^T W) (Presse-Gautier)"
-
-    def _validate(self) -> None:
-        for key in ("omega1", "omega2"):
-            v = self.options[key]
-            check_option(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
-                         f"expected {key} >= 0 for criterion {self.name!r}, got {v!r}")
 
     def evaluate(self, W, *, Sigma=None) -> float:
         W = as_w(W)
