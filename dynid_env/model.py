@@ -204,9 +204,11 @@ class RobotModel:
         sign_eps : if > 0, the Coulomb column uses ``tanh(dq / sign_eps)``
             instead of ``sign(dq)`` (a smooth surrogate for optimisation).
         """
-        from .regressor import standard_regressor
+        from .regressor import SMALL_BATCH, small_batch_regressor, standard_regressor
 
         q, dq, ddq = check_states(q, dq, ddq, self.n_dof, allow_complex=sign_eps > 0)
+        if q.shape[0] <= SMALL_BATCH and not (np.iscomplexobj(q) or np.iscomplexobj(dq) or np.iscomplexobj(ddq)):
+            return small_batch_regressor(self, q, dq, ddq, sign_eps=sign_eps)
         return standard_regressor(self, q, dq, ddq, sign_eps=sign_eps)
 
     def inverse_dynamics(self, q, dq, ddq, theta=None) -> np.ndarray:

@@ -29,6 +29,8 @@ complex-step safe (``sign_eps > 0``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -162,6 +164,119 @@ def standard_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarra
         Y[:, : i + 1, k:k + 9] = blk
         Y[:, : i + 1, k + 9] = np.einsum("jkm,km->mj", Sl[:, 3:], A[3:, 9])
     for j in range(n):  # joint-space terms: friction and actuator
+        k = j * npj
+        Y[:, j, k + 10] = dq[:, j]
+        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
+        extra = k + 12
+        if model.rotor_inertia:
+            Y[:, j, extra] = ddq[:, j]
+            extra += 1
+        if model.coulomb_offset:
+            Y[:, j, extra] = 1.0
+    return Y
+
+
+# -- a few samples at a time -------------------------------------------------------------
+# One sample through the vectorised code above costs ~150 numpy calls per joint, about a
+# millisecond: too slow for a 1 kHz controller or a per-step reward.  For a handful of real
+# samples the same recursion on Python floats is 10-20x faster.  The two are tested equal.
+SMALL_BATCH = 4  # at or below this many samples the float path is faster (measured: planar2, kuka)
+
+
+def _mv(R, v):
+    return (R[0] * v[0] + R[1] * v[1] + R[2] * v[2],
+            R[3] * v[0] + R[4] * v[1] + R[5] * v[2],
+            R[6] * v[0] + R[7] * v[1] + R[8] * v[2])
+
+
+def _mtv(R, v):  # R^T v
+    return (R[0] * v[0] + R[3] * v[1] + R[6] * v[2],
+            R[1] * v[0] + R[4] * v[1] + R[7] * v[2],
+            R[2] * v[0] + R[5] * v[1] + R[8] * v[2])
+
+
+def _mm(A, B):
+    return tuple(A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c] for r in range(3) for c in range(3))
+
+
+def _x(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _small_constants(model):
+    consts = getattr(model, "_small_consts", None)
+    if consts is None:
+        consts = [(tuple(model._R0[j].ravel().tolist()), tuple(model._R0K[j].ravel().tolist()),
+                   tuple(model._R0K2[j].ravel().tolist()), tuple((model._R0[j] @ model._axis[j]).tolist()),
+                   tuple(model._p0[j].tolist()), bool(model._prismatic[j])) for j in range(model.n_dof)]
+        model._small_consts = consts
+    return consts
+
+
+def small_batch_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
+    """Same result as :func:`standard_regressor`, for a few real samples, on Python floats."""
+    n, npj = model.n_dof, model.n_per_joint
+    consts = _small_constants(model)
+    g = (-model.gravity).tolist()
+    Y = np.zeros((q.shape[0], n, n * npj))
+    for s, (qs, dqs, ddqs) in enumerate(zip(q.tolist(), dq.tolist(), ddq.tolist())):
+        Rp, op, wp, dwp, ap = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), \
+            (0.0, 0.0, 0.0), tuple(g)
+        Rs, Os, Zs, Ws, DWs, As = [], [], [], [], [], []
+        for j, (R0, R0K, R0K2, ax0, p0, prismatic) in enumerate(consts):
+            qj, dqj, ddqj = qs[j], dqs[j], ddqs[j]
+            if prismatic:
+                X = R0
+            else:
+                sj, cj = math.sin(qj), 1.0 - math.cos(qj)
+                X = tuple(R0[k] + sj * R0K[k] + cj * R0K2[k] for k in range(9))
+            R = _mm(Rp, X)
+            z = _mv(Rp, ax0)
+            r = _mv(Rp, p0)
+            if prismatic:
+                r = (r[0] + z[0] * qj, r[1] + z[1] * qj, r[2] + z[2] * qj)
+                w, dw = wp, dwp
+                t1, t2, t3 = _x(dwp, r), _x(wp, _x(wp, r)), _x(wp, z)
+                a = tuple(ap[k] + t1[k] + t2[k] + 2.0 * dqj * t3[k] + z[k] * ddqj for k in range(3))
+            else:
+                w = (wp[0] + z[0] * dqj, wp[1] + z[1] * dqj, wp[2] + z[2] * dqj)
+                t3 = _x(wp, z)
+                dw = tuple(dwp[k] + z[k] * ddqj + t3[k] * dqj for k in range(3))
+                t1, t2 = _x(dwp, r), _x(wp, _x(wp, r))
+                a = tuple(ap[k] + t1[k] + t2[k] for k in range(3))
+            o = (op[0] + r[0], op[1] + r[1], op[2] + r[2])
+            Rs.append(R), Os.append(o), Zs.append(z), Ws.append(w), DWs.append(dw), As.append(a)
+            Rp, op, wp, dwp, ap = R, o, w, dw, a
+        Ys = Y[s]
+        for i in range(n):
+            R, oi = Rs[i], Os[i]
+            w0, w1, w2 = _mtv(R, Ws[i])
+            d0, d1, d2 = _mtv(R, DWs[i])
+            a0, a1, a2 = _mtv(R, As[i])
+            # the rows of A (see _link_wrench_regressor): moment rows cols 0-8, force rows cols 6-9
+            n0 = (d0, d1 - w0 * w2, d2 + w0 * w1, -w1 * w2, w1 * w1 - w2 * w2, w1 * w2, 0.0, a2, -a1)
+            n1 = (w0 * w2, d0 + w1 * w2, w2 * w2 - w0 * w0, d1, d2 - w0 * w1, -w0 * w2, -a2, 0.0, a0)
+            n2 = (-w0 * w1, w0 * w0 - w1 * w1, d0 - w1 * w2, w0 * w1, d1 + w0 * w2, d2, a1, -a0, 0.0)
+            f0 = (-(w1 * w1 + w2 * w2), w0 * w1 - d2, w0 * w2 + d1, a0)
+            f1 = (w0 * w1 + d2, -(w0 * w0 + w2 * w2), w1 * w2 - d0, a1)
+            f2 = (w0 * w2 - d1, w1 * w2 + d0, -(w0 * w0 + w1 * w1), a2)
+            k = i * npj
+            for j in range(i + 1):
+                zj = Zs[j]
+                if consts[j][5]:
+                    z0 = z1 = z2 = 0.0
+                    u0, u1, u2 = _mtv(R, zj)
+                else:
+                    z0, z1, z2 = _mtv(R, zj)
+                    oj = Os[j]
+                    u0, u1, u2 = _mtv(R, _x(zj, (oi[0] - oj[0], oi[1] - oj[1], oi[2] - oj[2])))
+                row = Ys[j]
+                for c in range(6):
+                    row[k + c] = z0 * n0[c] + z1 * n1[c] + z2 * n2[c]
+                for c in range(3):
+                    row[k + 6 + c] = z0 * n0[6 + c] + z1 * n1[6 + c] + z2 * n2[6 + c] + u0 * f0[c] + u1 * f1[c] + u2 * f2[c]
+                row[k + 9] = u0 * f0[3] + u1 * f1[3] + u2 * f2[3]
+    for j in range(n):
         k = j * npj
         Y[:, j, k + 10] = dq[:, j]
         Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])

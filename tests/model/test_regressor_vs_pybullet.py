@@ -84,3 +84,28 @@ def test_prismatic_joint_against_pybullet(bullet, tmp_path):
     ours = model.regressor(q, dq, ddq) @ rigid_body_theta(model)
     ref = pybullet_inverse_dynamics(model, q, dq, ddq, client=bullet)
     assert np.abs(ours - ref).max() / np.abs(ref).max() <= 1e-8
+
+
+@pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "prismatic"])
+def test_small_batch_path_equals_the_vectorised_one(name, tmp_path):
+    # model.regressor takes a float path for a few samples (controllers, per-step rewards)
+    from dynid_env.regressor import small_batch_regressor, standard_regressor
+
+    if name == "prismatic":
+        urdf = tmp_path / "p.urdf"
+        urdf.write_text("""<robot name="p">
+          <link name="b"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+          <joint name="j1" type="prismatic"><parent link="b"/><child link="l1"/><origin rpy="0.2 0.1 0"/><axis xyz="0 0 1"/>
+            <limit lower="-1" upper="1" velocity="1" effort="10"/></joint>
+          <link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+          <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0"/><axis xyz="0 1 0"/>
+            <limit lower="-3" upper="3" velocity="5" effort="10"/></joint>
+          <link name="l2"><inertial><origin xyz="0.1 0.02 0"/><mass value="0.5"/><inertia ixx="0.01" iyy="0.02" izz="0.03" ixy="0.001" ixz="0" iyz="0"/></inertial></link>
+        </robot>""")
+        model = load_robot(urdf, rotor_inertia=True, coulomb_offset=True)
+    else:
+        model = load_robot(name)
+    q, dq, ddq = random_states(model, 3, np.random.default_rng(5))
+    np.testing.assert_allclose(small_batch_regressor(model, q, dq, ddq), standard_regressor(model, q, dq, ddq), atol=1e-12)
+    np.testing.assert_allclose(model.regressor(q[:1], dq[:1], ddq[:1], sign_eps=0.1),
+                               standard_regressor(model, q[:1], dq[:1], ddq[:1], sign_eps=0.1), atol=1e-12)
