@@ -13,11 +13,11 @@ model that is the torque-sensor noise std.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from .errors import InputError
+from .figures import finish_figure
 from .processing import ProcessedData, ProcessingSettings, process_recording
 
 __all__ = ["ValidationResult", "validate_model", "validation_settings", "plot_torques"]
@@ -106,12 +106,4 @@ def plot_torques(v: ValidationResult, path, *, title: str = "Measured, predicted
         ax.plot(t, res[:, j], lw=0.5, color="C3")
         ax.set_ylabel(f"residual {j + 1} (N m)")
         ax.set_title(f"RMS = {v.rms[j]:.4g} N m", fontsize=8)
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, axes, title, path)

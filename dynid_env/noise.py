@@ -15,10 +15,10 @@ averaged periods.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .figures import finish_figure
 from .processing import ProcessedData, ProcessingSettings, process_recording
 
 __all__ = ["NoiseCharacterisation", "characterise_noise", "plot_noise", "raw_settings"]
@@ -96,12 +96,4 @@ def plot_noise(nc: NoiseCharacterisation, path, *, title: str = "Random trajecto
         ax.axhline(-s, color="k", lw=0.6, ls="--")
         ax.set_ylabel(f"residual {j + 1} (N m)")
         ax.set_title(f"sigma{j + 1}^2 = {nc.sigma2[j]:.4g} N^2 m^2", fontsize=8)
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, axes, title, path)

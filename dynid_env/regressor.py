@@ -137,6 +137,22 @@ def _link_wrench_regressor(wl, dwl, al) -> np.ndarray:
     return A
 
 
+def _joint_space_columns(model, Y, dq, ddq, sign_eps):
+    """Fill the per-joint columns of Y in place -- friction FV, FC and the optional IA, OFF -- and return Y."""
+    npj = model.n_per_joint
+    for j in range(model.n_dof):
+        k = j * npj
+        Y[:, j, k + 10] = dq[:, j]
+        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
+        extra = k + 12
+        if model.rotor_inertia:
+            Y[:, j, extra] = ddq[:, j]
+            extra += 1
+        if model.coulomb_offset:
+            Y[:, j, extra] = 1.0
+    return Y
+
+
 def standard_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
     """Y of shape (M, n_dof, n_params); see :meth:`dynid_env.model.RobotModel.regressor`."""
     n, m, npj = model.n_dof, q.shape[0], model.n_per_joint
@@ -163,17 +179,7 @@ def standard_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarra
         blk[:, :, 6:] += np.einsum("jkm,kcm->mjc", Sl[:, 3:], A[3:, 6:9])
         Y[:, : i + 1, k:k + 9] = blk
         Y[:, : i + 1, k + 9] = np.einsum("jkm,km->mj", Sl[:, 3:], A[3:, 9])
-    for j in range(n):  # joint-space terms: friction and actuator
-        k = j * npj
-        Y[:, j, k + 10] = dq[:, j]
-        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
-        extra = k + 12
-        if model.rotor_inertia:
-            Y[:, j, extra] = ddq[:, j]
-            extra += 1
-        if model.coulomb_offset:
-            Y[:, j, extra] = 1.0
-    return Y
+    return _joint_space_columns(model, Y, dq, ddq, sign_eps)
 
 
 # -- a few samples at a time -------------------------------------------------------------
@@ -276,14 +282,4 @@ def small_batch_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.nda
                 for c in range(3):
                     row[k + 6 + c] = z0 * n0[6 + c] + z1 * n1[6 + c] + z2 * n2[6 + c] + u0 * f0[c] + u1 * f1[c] + u2 * f2[c]
                 row[k + 9] = u0 * f0[3] + u1 * f1[3] + u2 * f2[3]
-    for j in range(n):
-        k = j * npj
-        Y[:, j, k + 10] = dq[:, j]
-        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
-        extra = k + 12
-        if model.rotor_inertia:
-            Y[:, j, extra] = ddq[:, j]
-            extra += 1
-        if model.coulomb_offset:
-            Y[:, j, extra] = 1.0
-    return Y
+    return _joint_space_columns(model, Y, dq, ddq, sign_eps)
