@@ -11,7 +11,8 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(STAMP): $(PY) pyproject.toml
+# setup.py and the C source: the optional compiled regressor kernel is rebuilt when they change
+$(STAMP): $(PY) pyproject.toml setup.py dynid_env/_regressor_kernel.c
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
@@ -25,4 +26,4 @@ bench: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/regressor_speed.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info dynid_env/*.so

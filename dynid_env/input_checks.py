@@ -24,8 +24,8 @@ def as_float_array(x, name: str, *, ndim: int | None = None, shape: Sequence[int
         except (TypeError, ValueError) as exc:
             raise ShapeError(f"expected {name} to be numeric, got {type(x).__name__}") from exc
     if shape is not None:
-        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
         if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+            want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
             raise ShapeError(f"expected {name} of shape {want}, got {arr.shape}")
     elif ndim is not None and arr.ndim != ndim:
         raise ShapeError(f"expected {name} with {ndim} dimension(s), got shape {arr.shape}")
@@ -33,11 +33,16 @@ def as_float_array(x, name: str, *, ndim: int | None = None, shape: Sequence[int
 
 
 def check_finite(arr: np.ndarray, name: str, columns: Sequence[str] | None = None) -> np.ndarray:
-    """Raise :class:`NonFiniteError` naming the column and first row holding NaN/inf."""
+    """Raise :class:`NonFiniteError` naming the column and first row holding NaN/inf.
+
+    ``columns`` may also be a callable returning the names (built only for the message).
+    """
     arr = np.asarray(arr)
     finite = np.isfinite(arr)
     if finite.all():
         return arr
+    if callable(columns):
+        columns = columns()
     bad = np.argwhere(~finite)[0]
     if arr.ndim == 0:
         raise NonFiniteError(f"{name} is {arr.item()!r}; expected a finite number")
@@ -62,7 +67,7 @@ def check_states(q, dq, ddq, n_dof: int, *, allow_complex: bool = False):
             arr = arr[None, :]
         arr = as_float_array(arr, name, shape=(m, n_dof), allow_complex=allow_complex)
         if not np.iscomplexobj(arr):
-            check_finite(arr, name, [f"joint {j + 1}" for j in range(n_dof)])
+            check_finite(arr, name, lambda: [f"joint {j + 1}" for j in range(n_dof)])
         m = arr.shape[0]
         out.append(arr)
     return tuple(out)

@@ -26,8 +26,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from . import compiled_regressor
 from .errors import InputError, ShapeError
 from .input_checks import as_float_array, check_finite, check_states
+from .regressor import SMALL_BATCH, small_batch_regressor, standard_regressor
 from .urdf import ChainJoint
 
 INERTIAL_NAMES = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
@@ -204,11 +206,13 @@ class RobotModel:
         sign_eps : if > 0, the Coulomb column uses ``tanh(dq / sign_eps)``
             instead of ``sign(dq)`` (a smooth surrogate for optimisation).
         """
-        from .regressor import SMALL_BATCH, small_batch_regressor, standard_regressor
-
         q, dq, ddq = check_states(q, dq, ddq, self.n_dof, allow_complex=sign_eps > 0)
-        if q.shape[0] <= SMALL_BATCH and not (np.iscomplexobj(q) or np.iscomplexobj(dq) or np.iscomplexobj(ddq)):
-            return small_batch_regressor(self, q, dq, ddq, sign_eps=sign_eps)
+        if not (np.iscomplexobj(q) or np.iscomplexobj(dq) or np.iscomplexobj(ddq)):
+            # real input: the compiled kernel if it was built, else (few samples) the float path
+            if compiled_regressor.enabled():
+                return compiled_regressor.compiled_regressor(self, q, dq, ddq, sign_eps=sign_eps)
+            if q.shape[0] <= SMALL_BATCH:
+                return small_batch_regressor(self, q, dq, ddq, sign_eps=sign_eps)
         return standard_regressor(self, q, dq, ddq, sign_eps=sign_eps)
 
     def inverse_dynamics(self, q, dq, ddq, theta=None) -> np.ndarray:

@@ -139,17 +139,16 @@ def _link_wrench_regressor(wl, dwl, al) -> np.ndarray:
 
 def _joint_space_columns(model, Y, dq, ddq, sign_eps):
     """Fill the per-joint columns of Y in place -- friction FV, FC and the optional IA, OFF -- and return Y."""
-    npj = model.n_per_joint
-    for j in range(model.n_dof):
-        k = j * npj
-        Y[:, j, k + 10] = dq[:, j]
-        Y[:, j, k + 11] = np.tanh(dq[:, j] / sign_eps) if sign_eps > 0 else np.sign(dq[:, j])
-        extra = k + 12
-        if model.rotor_inertia:
-            Y[:, j, extra] = ddq[:, j]
-            extra += 1
-        if model.coulomb_offset:
-            Y[:, j, extra] = 1.0
+    joints = np.arange(model.n_dof)
+    col = joints * model.n_per_joint + 10  # FV of each joint, on its own row
+    Y[:, joints, col] = dq
+    Y[:, joints, col + 1] = np.tanh(dq / sign_eps) if sign_eps > 0 else np.sign(dq)
+    col = col + 2
+    if model.rotor_inertia:
+        Y[:, joints, col] = ddq
+        col = col + 1
+    if model.coulomb_offset:
+        Y[:, joints, col] = 1.0
     return Y
 
 

@@ -1,0 +1,20 @@
+"""Only the optional compiled regressor kernel is declared here; everything else is in pyproject.toml.
+
+``optional=True``: with no C compiler the install goes on and the regressor
+uses its numpy code (docs/benchmarks.md).  The kernel uses only CPython's
+stable ABI (>= 3.11) and no numpy headers, so it does not depend on the numpy
+version it runs with.
+"""
+
+from setuptools import Extension, setup
+
+setup(
+    ext_modules=[
+        Extension(
+            "dynid_env._regressor_kernel",
+            sources=["dynid_env/_regressor_kernel.c"],
+            optional=True,
+            py_limited_api=True,
+        )
+    ]
+)
