@@ -3,6 +3,9 @@
 Run:  OMP_NUM_THREADS=1 .venv/bin/python benchmarks/regressor_speed.py
 Targets on the 2-core machine: <= 4 us/sample for the 7-joint regressor,
 >= 1 M samples/s for planar2's closed form.
+
+``model.regressor`` uses the compiled kernel when it was built (see
+dynid_env/compiled_regressor.py); both it and the numpy code are timed.
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ import warnings
 import numpy as np
 import pybullet as p
 
+from dynid_env import compiled_regressor
 from dynid_env.base_parameters import random_states
 from dynid_env.paper_model import Planar2PaperModel
+from dynid_env.regressor import small_batch_regressor, standard_regressor
 from dynid_env.robots import load_robot
 
 M = 2000
@@ -52,16 +57,28 @@ def main() -> None:
     pm = Planar2PaperModel()
     best, med = best_of(lambda: pm.regressor(q, dq, ddq))
     print(f"  planar2 closed form (9 params):  {best / M * 1e6:7.3f} us/sample  ({M / best / 1e6:6.2f} M samples/s; median {M / med / 1e6:.2f})")
-    best, med = best_of(lambda: planar2.regressor(q, dq, ddq))
-    print(f"  planar2 generic (24 params):     {best / M * 1e6:7.3f} us/sample  ({M / best / 1e6:6.2f} M samples/s; median {M / med / 1e6:.2f})")
+    codes = [("numpy", standard_regressor)]
+    if compiled_regressor.built():
+        codes.insert(0, ("compiled", compiled_regressor.compiled_regressor))
+    else:
+        print(f"  (compiled kernel: {compiled_regressor.status()})")
+    for label, fn in codes:
+        best, med = best_of(lambda: fn(planar2, q, dq, ddq))
+        print(f"  planar2 generic, {label:8s} (24 params): {best / M * 1e6:7.3f} us/sample  ({M / best / 1e6:6.2f} M samples/s; median {M / med / 1e6:.2f})")
     print(f"  planar2 PyBullet inverse dyn.:   {pybullet_per_sample(planar2, q, dq, ddq) * 1e6:7.3f} us/sample (per call, torques only)")
     for name in ("kuka_iiwa", "xarm6"):
         model = load_robot(name)
         q, dq, ddq = random_states(model, M, rng)
-        best, med = best_of(lambda: model.regressor(q, dq, ddq))
-        print(f"  {name} generic ({model.n_params} params): {best / M * 1e6:7.3f} us/sample  (median {med / M * 1e6:.3f})")
+        for label, fn in codes:
+            best, med = best_of(lambda: fn(model, q, dq, ddq))
+            print(f"  {name} generic, {label:8s} ({model.n_params} params): {best / M * 1e6:7.3f} us/sample  (median {med / M * 1e6:.3f})")
         print(f"  {name} PyBullet inverse dyn.:    {pybullet_per_sample(model, q, dq, ddq) * 1e6:7.3f} us/sample (per call, torques only)")
-
+        # one sample at a time (controllers, per-step rewards): the whole model.regressor call, input checks included
+        one = (q[:1], dq[:1], ddq[:1])
+        best, _ = best_of(lambda: model.regressor(*one), repeat=200)
+        small, _ = best_of(lambda: small_batch_regressor(model, *one), repeat=200)
+        print(f"  {name} one sample: model.regressor {best * 1e6:6.1f} us ({compiled_regressor.status()}); "
+              f"float path {small * 1e6:6.1f} us")
 
 if __name__ == "__main__":
     main()

@@ -33,7 +33,10 @@ def run(args: argparse.Namespace) -> int:
     if args.check:
         from ..pybullet_reference import compare_with_pybullet
 
+        from ..compiled_regressor import status
+
         report = compare_with_pybullet(model, n_samples=args.samples, seed=args.seed)
+        report["regressor_code"] = status()
     if args.json:
         print(json.dumps({
             "robot": model.name, "n_dof": model.n_dof, "joints": model.joint_names, "limits": model.limits.to_dict(),
@@ -58,4 +61,5 @@ def run(args: argparse.Namespace) -> int:
         print(f"\nregressor vs PyBullet inverse dynamics on {report['n_samples']} random states: "
               f"max |error| = {report['max_abs_error']:.2e} N·m (relative {report['relative_error']:.2e}, "
               f"max |tau| = {report['max_abs_torque']:.3g} N·m)")
+        print(f"  computed by: {report['regressor_code']}")
     return 0

@@ -1,6 +1,7 @@
 import json
 
 from dynid_env.cli import main
+from dynid_env.compiled_regressor import status
 
 
 def test_dynid_model_prints_parameters_and_pybullet_check(capsys):
@@ -8,6 +9,7 @@ def test_dynid_model_prints_parameters_and_pybullet_check(capsys):
     out = capsys.readouterr().out
     assert "ZZ1R = ZZ1 + 0.09*M2" in out
     assert "regressor vs PyBullet inverse dynamics on 20 random states" in out
+    assert f"computed by: {status()}" in out
 
 
 def test_dynid_model_json(capsys):
