@@ -4,7 +4,6 @@ Both codes are also checked against PyBullet (test_regressor_vs_pybullet.py,
 the ``regressor_code`` fixture).
 """
 
-import os
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 
@@ -25,18 +24,16 @@ def _model(name, rp_urdf):
         return load_robot(name)
 
 
-def test_the_install_built_the_compiled_kernel():
+def test_the_install_built_the_compiled_kernel(compiled_kernel):
     # A machine with a C compiler builds it at `pip install`; CI has one.  If this
     # fails, the install's output says why the optional extension was skipped.
-    if os.environ.get(compiled_regressor.DISABLE_ENV):
-        pytest.skip(f"{compiled_regressor.DISABLE_ENV} is set: the numpy code was asked for")
     assert compiled_regressor.built(), compiled_regressor.status()
     assert compiled_regressor.enabled() and compiled_regressor.status() == "compiled kernel (C)"
 
 
 @pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "franka_panda", "xarm6", "rp+IA+OFF"])
 @pytest.mark.parametrize("m", [1, 5, 301])
-def test_compiled_kernel_equals_the_numpy_code(name, m, rp_urdf):
+def test_compiled_kernel_equals_the_numpy_code(name, m, rp_urdf, compiled_kernel):
     model = _model(name, rp_urdf)
     q, dq, ddq = random_states(model, m, np.random.default_rng(m))
     dq *= 2.0
@@ -49,7 +46,7 @@ def test_compiled_kernel_equals_the_numpy_code(name, m, rp_urdf):
                                atol=1e-12 * np.abs(ref).max())
 
 
-def test_model_regressor_uses_the_kernel_unless_disabled(kuka, monkeypatch):
+def test_model_regressor_uses_the_kernel_unless_disabled(kuka, monkeypatch, compiled_kernel):
     q, dq, ddq = random_states(kuka, 7, np.random.default_rng(0))
     calls = []
     real = compiled_regressor.compiled_regressor
@@ -77,7 +74,7 @@ def test_status_says_how_to_get_the_kernel_when_it_is_missing(monkeypatch):
         compiled_regressor.compiled_regressor(None, None, None, None)
 
 
-def test_non_contiguous_and_integer_input(kuka):
+def test_non_contiguous_and_integer_input(kuka, compiled_kernel):
     q, dq, ddq = random_states(kuka, 40, np.random.default_rng(1))
     ref = standard_regressor(kuka, q[::2], dq[::2], ddq[::2])
     got = compiled_regressor.compiled_regressor(kuka, q[::2], np.asfortranarray(dq[::2]), ddq.T.copy().T[::2])
@@ -87,8 +84,8 @@ def test_non_contiguous_and_integer_input(kuka):
                                standard_regressor(kuka, zeros * 1.0, zeros * 1.0, zeros * 1.0), atol=1e-14)
 
 
-def test_the_kernel_rejects_buffers_of_the_wrong_size(kuka):
-    kernel = compiled_regressor._kernel
+def test_the_kernel_rejects_buffers_of_the_wrong_size(kuka, compiled_kernel):
+    kernel = compiled_kernel
     consts = compiled_regressor._constants(kuka)
     g = np.array([0.0, 0.0, -9.81])
     q = np.zeros((3, 7))
@@ -102,7 +99,7 @@ def test_the_kernel_rejects_buffers_of_the_wrong_size(kuka):
         kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)).tobytes(), 7, 12)  # read-only out
 
 
-def test_threads_share_the_kernel_safely(kuka):
+def test_threads_share_the_kernel_safely(kuka, compiled_kernel):
     # the kernel releases the GIL and keeps no state between calls
     states = [random_states(kuka, 200, np.random.default_rng(s)) for s in range(6)]
     serial = [compiled_regressor.compiled_regressor(kuka, *st) for st in states]
