@@ -7,8 +7,10 @@ built when the package is installed if a C compiler is present (it is an
 CPython's stable ABI, no numpy headers -- so a new numpy cannot break it.
 
 :meth:`RobotModel.regressor <dynid_env.model.RobotModel.regressor>` uses it
-for real (float64) input whenever it is available; complex input
-(complex-step derivatives) and machines without the kernel use the numpy code.
+whenever it is available: for real input, and for complex input in the
+complex-step regime (imaginary parts tiny, as in complex-step derivatives),
+which it computes as dual numbers.  Other complex input and machines without
+the kernel use the numpy code.
 The two are tested equal, and both against PyBullet.  Set the environment
 variable ``DYNID_NO_COMPILED=1`` to force the numpy code; :func:`status` says
 which one is in use and why.
@@ -65,17 +67,36 @@ def _constants(model) -> np.ndarray:
     return consts
 
 
+#: complex input uses the kernel's dual numbers when every imaginary part is at most this
+#: times max(1, |real part|): the terms dual numbers drop are then below rounding
+COMPLEX_STEP_REGIME = 1e-8
+
+
+def in_complex_step_regime(*arrays) -> bool:
+    """True if the imaginary parts are small enough for the kernel's dual numbers (first order
+    in them) to equal complex arithmetic to rounding -- as in complex-step differentiation."""
+    for a in arrays:
+        if np.iscomplexobj(a) and a.size:
+            if np.abs(a.imag).max() > COMPLEX_STEP_REGIME * max(1.0, float(np.abs(a.real).max())):
+                return False
+    return True
+
+
 def compiled_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
-    """Y of shape (M, n_dof, n_params) by the compiled kernel; real input only.
+    """Y of shape (M, n_dof, n_params) by the compiled kernel.
 
     Same result as :func:`dynid_env.regressor.standard_regressor` (tested to
-    1e-12); inputs are validated by :meth:`RobotModel.regressor`.
+    1e-12).  Complex input is computed as dual numbers -- exact to first order in
+    the imaginary parts, the complex-step regime (see :func:`in_complex_step_regime`).
+    Inputs are validated by :meth:`RobotModel.regressor`.
     """
     if _kernel is None:
         raise RuntimeError(status())
-    q, dq, ddq = (np.ascontiguousarray(a, dtype=np.float64) for a in (q, dq, ddq))
+    complex_ = any(np.iscomplexobj(a) for a in (q, dq, ddq))
+    dtype = np.complex128 if complex_ else np.float64
+    q, dq, ddq = (np.ascontiguousarray(a, dtype=dtype) for a in (q, dq, ddq))
     n, npj = model.n_dof, model.n_per_joint
-    Y = np.zeros((q.shape[0], n, n * npj))
-    _kernel.rnea_regressor(_constants(model), np.ascontiguousarray(model.gravity, dtype=np.float64), q, dq, ddq, Y,
-                           n, npj)
+    Y = np.zeros((q.shape[0], n, n * npj), dtype)
+    run = _kernel.rnea_regressor_dual if complex_ else _kernel.rnea_regressor
+    run(_constants(model), np.ascontiguousarray(model.gravity, dtype=np.float64), q, dq, ddq, Y, n, npj)
     return _joint_space_columns(model, Y, dq, ddq, sign_eps)

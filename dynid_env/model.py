@@ -207,12 +207,12 @@ class RobotModel:
             instead of ``sign(dq)`` (a smooth surrogate for optimisation).
         """
         q, dq, ddq = check_states(q, dq, ddq, self.n_dof, allow_complex=sign_eps > 0)
-        if not (np.iscomplexobj(q) or np.iscomplexobj(dq) or np.iscomplexobj(ddq)):
-            # real input: the compiled kernel if it was built, else (few samples) the float path
-            if compiled_regressor.enabled():
-                return compiled_regressor.compiled_regressor(self, q, dq, ddq, sign_eps=sign_eps)
-            if q.shape[0] <= SMALL_BATCH:
-                return small_batch_regressor(self, q, dq, ddq, sign_eps=sign_eps)
+        real = not (np.iscomplexobj(q) or np.iscomplexobj(dq) or np.iscomplexobj(ddq))
+        # the compiled kernel if it was built (complex input: complex-step sized imaginary parts only)
+        if compiled_regressor.enabled() and (real or compiled_regressor.in_complex_step_regime(q, dq, ddq)):
+            return compiled_regressor.compiled_regressor(self, q, dq, ddq, sign_eps=sign_eps)
+        if real and q.shape[0] <= SMALL_BATCH:
+            return small_batch_regressor(self, q, dq, ddq, sign_eps=sign_eps)
         return standard_regressor(self, q, dq, ddq, sign_eps=sign_eps)
 
     def inverse_dynamics(self, q, dq, ddq, theta=None) -> np.ndarray:

@@ -59,10 +59,29 @@ def test_model_regressor_uses_the_kernel_unless_disabled(kuka, monkeypatch, comp
     without = kuka.regressor(q, dq, ddq)
     assert calls == [1]  # the numpy code ran
     np.testing.assert_allclose(with_kernel, without, rtol=0, atol=1e-12 * np.abs(without).max())
-    # complex input (complex-step derivatives) always takes the numpy code
+    # complex input: the kernel's dual numbers in the complex-step regime, numpy otherwise
     monkeypatch.delenv(compiled_regressor.DISABLE_ENV)
     kuka.regressor(q + 1e-30j, dq, ddq, sign_eps=0.1)
-    assert calls == [1]
+    assert calls == [1, 1]
+    big = kuka.regressor(q + 0.3j, dq, ddq, sign_eps=0.1)
+    assert calls == [1, 1] and not compiled_regressor.in_complex_step_regime(q + 0.3j, dq, ddq)
+    np.testing.assert_allclose(big, standard_regressor(kuka, q + 0.3j, dq, ddq, sign_eps=0.1), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("name", ["kuka_iiwa", "rp+IA+OFF"])
+@pytest.mark.parametrize("scale", [1e-30, 1e-9])
+def test_dual_numbers_equal_complex_arithmetic_in_the_complex_step_regime(name, scale, rp_urdf, compiled_kernel):
+    model = _model(name, rp_urdf)
+    rng = np.random.default_rng(7)
+    q, dq, ddq = random_states(model, 50, rng)
+    # every state component perturbed at once, in the imaginary part
+    q, dq, ddq = (x + 1j * scale * rng.standard_normal(x.shape) for x in (q, dq, ddq))
+    assert compiled_regressor.in_complex_step_regime(q, dq, ddq)
+    ref = standard_regressor(model, q, dq, ddq, sign_eps=0.05)
+    got = compiled_regressor.compiled_regressor(model, q, dq, ddq, sign_eps=0.05)
+    assert got.dtype == np.complex128
+    np.testing.assert_allclose(got.real, ref.real, rtol=0, atol=1e-12 * np.abs(ref.real).max())
+    np.testing.assert_allclose(got.imag / scale, ref.imag / scale, rtol=0, atol=1e-10 * np.abs(ref.imag / scale).max())
 
 
 def test_status_says_how_to_get_the_kernel_when_it_is_missing(monkeypatch):
@@ -97,6 +116,8 @@ def test_the_kernel_rejects_buffers_of_the_wrong_size(kuka, compiled_kernel):
         kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)), 7, 9)
     with pytest.raises(TypeError):
         kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)).tobytes(), 7, 12)  # read-only out
+    with pytest.raises(ValueError, match="q has"):  # real q for the complex kernel
+        kernel.rnea_regressor_dual(consts, g, q, q, q, np.zeros((3, 7, 84), complex), 7, 12)
 
 
 def test_threads_share_the_kernel_safely(kuka, compiled_kernel):
