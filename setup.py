@@ -13,8 +13,11 @@ setup(
         Extension(
             "dynid_env._regressor_kernel",
             sources=["dynid_env/_regressor_kernel.c"],
+            depends=["dynid_env/_regressor_kernel_body.h"],
             optional=True,
             py_limited_api=True,
         )
-    ]
+    ],
+    # one wheel for every CPython >= 3.11 (abi3)
+    options={"bdist_wheel": {"py_limited_api": "cp311"}},
 )
