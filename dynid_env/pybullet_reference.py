@@ -10,6 +10,21 @@ from __future__ import annotations
 import numpy as np
 
 
+def inverse_dynamics_gravity(p, body: int, gravity, cid: int) -> np.ndarray:
+    """The gravity to give PyBullet so that ``calculateInverseDynamics`` sees the true one.
+
+    PyBullet places a fixed base by its URDF link frame, and its simulation is
+    right, but ``calculateInverseDynamics`` (pybullet 3.2.7) takes the base as
+    oriented like the base link's *inertial* frame: a URDF whose base
+    ``<inertial>`` has a non-zero ``rpy`` gets its gravity torques from a tilted
+    arm.  Gravity rotated by the inverse of that orientation cancels the tilt
+    (tested against PyBullet's own forward simulation, tests/model/test_random_chains.py).
+    """
+    orientation = p.getDynamicsInfo(body, -1, physicsClientId=cid)[4]
+    R = np.asarray(p.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+    return R.T @ np.asarray(gravity, dtype=float)
+
+
 def pybullet_inverse_dynamics(model, q, dq, ddq, *, client: int | None = None) -> np.ndarray:
     """PyBullet's joint torques (M, n_dof) for the model's URDF, in the model's joint order.
 
@@ -21,8 +36,8 @@ def pybullet_inverse_dynamics(model, q, dq, ddq, *, client: int | None = None) -
     own = client is None
     cid = p.connect(p.DIRECT) if own else client
     try:
-        p.setGravity(*model.gravity, physicsClientId=cid)
         body = p.loadURDF(model.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        p.setGravity(*inverse_dynamics_gravity(p, body, model.gravity, cid), physicsClientId=cid)
         movable = [i for i in range(p.getNumJoints(body, physicsClientId=cid))
                    if p.getJointInfo(body, i, physicsClientId=cid)[2] != p.JOINT_FIXED]
         names = [p.getJointInfo(body, i, physicsClientId=cid)[1].decode() for i in movable]
