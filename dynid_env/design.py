@@ -581,17 +581,18 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
                     break
             active.add_near(v[:problem.n_z], 0.02)
         active.add_near(v[:problem.n_z], 0.05)
-    if active.max_violation(v[:problem.n_z]) > 0:
-        _repair_limits(problem, v, n_aux, form, ev)
+    # within the limits at every instant, not only on the fine grid (a margin of order 1e-6)
+    _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
             "active_rows": int(sum(len(r) for r in active.rows))}
 
 
-def _repair_limits(problem: DesignProblem, v, n_aux: int, form, ev) -> None:
-    """Scale ``z = v[:n_z]`` in place into the limits on the fine grid (the feasible set is star-shaped
-    around the zero trajectory) and re-seat the auxiliary variables."""
+def _repair_limits(problem: DesignProblem, v, n_aux: int, form, ev, *, certified: bool = False) -> None:
+    """Scale ``z = v[:n_z]`` in place into the limits on the fine grid -- or, ``certified``, at every
+    instant (:meth:`DesignProblem.certified_scale`) -- and re-seat the auxiliary variables (the
+    feasible set is star-shaped around the zero trajectory)."""
     z = v[:problem.n_z]
-    s = problem.max_feasible_scale(z)
+    s = problem.certified_scale(z) if certified else problem.max_feasible_scale(z)
     if s < 1.0:
         v[:problem.n_z] = z * s * (1.0 - 1e-12)
         if n_aux:

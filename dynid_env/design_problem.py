@@ -159,6 +159,29 @@ class DesignProblem:
                 worst = max(worst, np.inf if bnd <= 0 else top / bnd)
         return np.inf if worst == 0 else 1.0 / worst
 
+    def certified_scale(self, z) -> float:
+        """Largest ``s`` with ``s z`` within the limits at *every instant*, not only on the fine grid.
+
+        Between two fine-grid samples (spacing ``h``) a signal can rise above its
+        nearest sample by at most ``h**2 / 8 * max|s''|``, and a Fourier signal's
+        ``max|s''|`` is at most the sum of its harmonics' amplitudes times
+        ``(l omega_f)**2``.  Adding that margin to each fine-grid peak gives a
+        bound that holds between samples too -- so any later check, at any rate
+        (``dynid collect`` checks every millisecond), passes.
+        """
+        h = self.period / self.t_fine.shape[0]
+        wl = 2.0 * np.pi / self.period * np.arange(1, self.n_harmonics + 1)
+        zs = np.asarray(z, dtype=float).reshape(self.n_dof, self.nz_joint)
+        worst = 0.0
+        for (j, k, sgn, bnd) in self.limit_signals():
+            c = self.Z[j] @ zs[j]  # [a_1..a_N, b_1..b_N, q0] (q = sum a/(l w) sin - b/(l w) cos + q0)
+            amplitude = np.hypot(c[:self.n_harmonics], c[self.n_harmonics:2 * self.n_harmonics])
+            curvature = float(np.sum(wl ** (k + 1) * amplitude))  # bound on |d^2/dt^2| of q, dq or ddq
+            top = float((sgn * (self.P_fine[j][k] @ zs[j])).max()) + h * h / 8.0 * curvature
+            if top > 0:
+                worst = max(worst, np.inf if bnd <= 0 else top / bnd)
+        return np.inf if worst == 0 else 1.0 / worst
+
     def limit_signals(self):
         """``(joint, kind, sign, bound)`` of every finite one-sided limit: ``sign * s_kind,j(t) <= bound``."""
         lim = self.limits

@@ -65,7 +65,8 @@ def register(sub) -> None:
     p.add_argument("--option", action="append", metavar="KEY=VALUE", help="estimator hyperparameter (repeatable)")
     noise = p.add_mutually_exclusive_group()
     noise.add_argument("--sigma2", type=float, nargs="+", metavar="S2",
-                       help="per-joint torque-noise variances of one raw sample (N^2 m^2), e.g. 5.0832 0.0499")
+                       help="per-joint torque-noise variances of one raw sample (N^2 m^2), e.g. 5.0832 0.0499; "
+                            "one value is used for every joint")
     noise.add_argument("--noise-from", metavar="RECORDING",
                        help="estimate the variances by an LS fit on this (random-trajectory) recording (paper 4.2)")
     add_processing_arguments(p)
@@ -88,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     recs = [Recording.load(path) for path in args.recordings]
     sigma2 = np.array(args.sigma2) if args.sigma2 else None
+    if sigma2 is not None and sigma2.size == 1:
+        sigma2 = np.full(model.n_dof, sigma2[0])
     nc = None
     if args.noise_from:
         nc = characterise_noise(Recording.load(args.noise_from), model)
