@@ -54,6 +54,14 @@ def test_identify_estimator_options_and_errors(files, capsys):
     assert main(["validate", str(files["dir"] / "missing.json"), files["val"]]) == 2
 
 
+def test_one_sigma2_value_serves_every_joint(files, capsys):
+    out = files["dir"] / "r_one.json"
+    assert main(["identify", files["ident"], "--sigma2", "0.7", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["sigma2_assumed"] == [0.7, 0.7]
+    assert main(["identify", files["ident"], "--sigma2", "0.7", "0.1", "0.2"]) == 2
+    assert "sigma2 per joint of shape (2,), got (3,)" in capsys.readouterr().err
+
+
 def test_study_writes_tables_and_figures(tmp_path):
     pm = paper_model()
     trajs = {k: random_trajectory(pm.limits, seed=i) for i, k in enumerate(("F1", "F2", "F3", "F4"))}
