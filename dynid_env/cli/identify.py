@@ -58,9 +58,13 @@ def register(sub) -> None:
                     "JSON (estimates, covariance, relative std, processing settings) and torque plots.",
     )
     p.add_argument("recordings", nargs="+", help="recording files (.npz or .csv, see docs/data-format.md)")
-    p.add_argument("--robot", default="planar2", help="built-in robot name or URDF path [planar2]")
-    p.add_argument("--model", choices=("paper", "base", "standard"), default="paper",
-                   help="parameter set: the paper's 9 (planar2 only), numerical base parameters, standard [paper]")
+    p.add_argument("--robot", default=None,
+                   help="built-in robot name or URDF path [the robot the recordings name in their metadata, "
+                        "else planar2]")
+    p.add_argument("--tip-link", default=None, help="last link of the chain, for branching URDFs")
+    p.add_argument("--model", choices=("auto", "paper", "base", "standard"), default="auto",
+                   help="parameter set: the paper's 9 (planar2 only), numerical base parameters, standard; "
+                        "'auto' = paper for planar2, base otherwise [auto]")
     p.add_argument("--estimator", default="wls", help="estimator plugin name (see `dynid plugins`) [wls]")
     p.add_argument("--option", action="append", metavar="KEY=VALUE", help="estimator hyperparameter (repeatable)")
     noise = p.add_mutually_exclusive_group()
@@ -76,6 +80,17 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def recorded_robot(recordings) -> str | None:
+    """The robot the recordings' metadata names (``dynid collect`` writes it), if they agree."""
+    from ..errors import InputError
+
+    names = {r.metadata.get("robot") for r in recordings if isinstance(r.metadata, dict)}
+    names.discard(None)
+    if len(names) > 1:
+        raise InputError(f"the recordings come from different robots {sorted(names)}; pass --robot")
+    return names.pop() if names else None
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -85,9 +100,11 @@ def run(args: argparse.Namespace) -> int:
     from ..processing import process_recording
     from ..recording import Recording
 
-    model = resolve_model(args.robot, args.model)
     settings = settings_from_args(args)
     recs = [Recording.load(path) for path in args.recordings]
+    robot = args.robot or recorded_robot(recs) or "planar2"
+    kind = args.model if args.model != "auto" else ("paper" if robot == "planar2" else "base")
+    model = resolve_model(robot, kind, tip_link=args.tip_link)
     sigma2 = np.array(args.sigma2) if args.sigma2 else None
     if sigma2 is not None and sigma2.size == 1:
         sigma2 = np.full(model.n_dof, sigma2[0])
@@ -109,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0
-    print(f"{result.estimator} on {len(recs)} recording(s), {result.n_samples} samples "
+    print(f"{result.estimator} on {len(recs)} recording(s) of {robot} ({kind} parameters), {result.n_samples} samples "
           f"({result.n_periods} period(s) averaged); residual variances {np.round(result.sigma2, 5).tolist()}")
     if "tau_period_spread" in result.extras:
         print(f"per-period spread (std over periods): torque {np.round(result.extras['tau_period_spread'], 4).tolist()} "

@@ -78,3 +78,26 @@ def test_study_writes_tables_and_figures(tmp_path):
     np.testing.assert_allclose(s["table6"]["validation_raw"], np.sqrt(SIGMA2), rtol=0.1)
     assert len(s["table5"]) == 6 and set(s["table5_spread"]) == {"F2", "F4"}
     assert "spread (%)" in (tmp_path / "table5.md").read_text()
+
+
+def test_identify_takes_the_robot_from_the_recording(tmp_path, capsys):
+    # a 7-joint recording made by the model itself: no --robot, no --model needed
+    from dynid_env.identification import resolve_model
+    from dynid_env.paper_identification import simulate_recording
+
+    base = resolve_model("kuka_iiwa", "base")  # has the robot's limits
+    traj = random_trajectory(base.limits, seed=3, period=10.0)
+    rec = simulate_recording(traj, periods=3, noise_std=np.full(7, 0.1), seed=4, source="model", paper_model=base)
+    rec.metadata["robot"] = "kuka_iiwa"
+    path = rec.save(tmp_path / "kuka.npz")
+    out = tmp_path / "kuka.json"
+    assert main(["identify", str(path), "--sigma2", "0.01", "-o", str(out)]) == 0
+    assert "of kuka_iiwa (base parameters)" in capsys.readouterr().out
+    res = json.loads(out.read_text())
+    assert res["model"]["robot"] == "kuka_iiwa" and res["model"]["kind"] == "base" and len(res["theta"]) == 57
+    z = (np.array(res["theta"]) - np.array(res["truth"])) / np.array(res["std"])
+    assert np.abs(z).max() < 4.5
+    rec.metadata["robot"] = "xarm6"
+    mixed = rec.save(tmp_path / "xarm.npz")
+    assert main(["identify", str(path), str(mixed), "--sigma2", "0.01"]) == 2
+    assert "different robots ['kuka_iiwa', 'xarm6']" in capsys.readouterr().err
