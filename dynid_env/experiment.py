@@ -75,7 +75,10 @@ def _backend_metadata(backend) -> dict:
             meta[attr] = value.tolist() if isinstance(value, np.ndarray) else value
     model = getattr(backend, "model", None)
     if model is not None:
-        meta["robot"] = getattr(model, "name", None)
+        from .robots import robot_reference
+
+        meta["robot"] = robot_reference(model)
+        meta["tip_link"] = getattr(model, "tip_link", None)
         meta["urdf"] = getattr(model, "urdf_path", None)
         meta["joint_names"] = list(getattr(model, "joint_names", []))
     return meta

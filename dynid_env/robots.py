@@ -12,6 +12,7 @@ import os
 import warnings
 from dataclasses import dataclass, field
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -49,6 +50,16 @@ BUILTIN_ROBOTS: dict[str, BuiltinRobot] = {
     ),
     "xarm6": BuiltinRobot("pybullet_data:xarm/xarm6_robot.urdf", "UFactory xArm 6 from pybullet_data"),
 }
+
+
+def robot_reference(model) -> str:
+    """What to pass to :func:`load_robot` to get ``model`` again, from another folder too: its
+    built-in name, else the absolute path of its URDF.  Written into trajectories and recordings."""
+    name = getattr(model, "name", None)
+    path = getattr(model, "urdf_path", None)
+    if name in BUILTIN_ROBOTS and (path is None or Path(path).resolve() == Path(builtin_urdf_path(name)).resolve()):
+        return name
+    return str(Path(path).resolve()) if path else str(name)
 
 
 def builtin_urdf_path(name: str) -> str:

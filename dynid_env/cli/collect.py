@@ -61,7 +61,11 @@ def register(subparsers) -> None:
     p.add_argument("trajectory", help="trajectory JSON (as written by `dynid design` / FourierTrajectory.save_json)")
     p.add_argument("-o", "--output", required=True, help="recording to write (.npz or .csv)")
     p.add_argument("--periods", type=int, default=1, help="number of periods to run (default 1)")
-    p.add_argument("--robot", default="planar2", help="built-in robot name or URDF path (default planar2)")
+    p.add_argument("--robot", default=None,
+                   help="built-in robot name or URDF path (default: the robot the trajectory was designed for, "
+                        "as `dynid design` records it, else planar2)")
+    p.add_argument("--tip-link", default=None, help="last link of the chain, for branching URDFs "
+                   "(default: the trajectory's)")
     p.add_argument("--backend", default="pybullet", help="backend name (default pybullet)")
     p.add_argument("--noise", default="off", help="torque-sensor noise std (N*m): off, paper, or s1,s2,...")
     p.add_argument("--bias", default="0", help="torque-sensor bias (N*m), one or one per joint")
@@ -86,12 +90,15 @@ def run(args) -> int:
     from ..controllers import PID, ComputedTorque
     from ..safe_run import run_supervised
     from ..robots import load_robot
-    from ..trajectory import FourierTrajectory
+    from ..trajectory import FourierTrajectory, load_json_record
 
     trajectory = FourierTrajectory.load_json(args.trajectory)
-    model = load_robot(args.robot)
+    designed_for = load_json_record(args.trajectory).get("metadata") or {}
+    robot = args.robot or designed_for.get("robot") or "planar2"
+    tip_link = args.tip_link or (designed_for.get("tip_link") if not args.robot else None)
+    model = load_robot(robot, tip_link=tip_link)
     if trajectory.n_dof != model.n_dof:
-        raise InputError(f"{args.trajectory} has {trajectory.n_dof} joints, robot {args.robot!r} has {model.n_dof}")
+        raise InputError(f"{args.trajectory} has {trajectory.n_dof} joints, robot {robot!r} has {model.n_dof}")
     if args.output.rsplit(".", 1)[-1].lower() not in ("npz", "csv"):
         raise InputError(f"-o {args.output}: expected a .npz or .csv file name")
     if not args.control_rate > 0:

@@ -169,7 +169,10 @@ def run(args: argparse.Namespace) -> int:
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, progress=progress)
     best = result.best
-    meta = {"robot": args.robot, "model": type(model).__name__, "criterion": result.criterion.name,
+    from ..robots import robot_reference
+
+    meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
+            "criterion": result.criterion.name,
             "options": result.criterion.options, "seed": args.seed, "start": best.index}
     traj = result.trajectory
     traj.save_json(out / "trajectory.json", limits=limits, criteria=best.criteria, metadata=meta)

@@ -80,15 +80,16 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def recorded_robot(recordings) -> str | None:
-    """The robot the recordings' metadata names (``dynid collect`` writes it), if they agree."""
+def recorded_robot(recordings) -> tuple[str, str | None] | None:
+    """``(robot, tip_link)`` the recordings' metadata names (``dynid collect`` writes them), if they agree."""
     from ..errors import InputError
 
-    names = {r.metadata.get("robot") for r in recordings if isinstance(r.metadata, dict)}
-    names.discard(None)
-    if len(names) > 1:
-        raise InputError(f"the recordings come from different robots {sorted(names)}; pass --robot")
-    return names.pop() if names else None
+    found = {(r.metadata.get("robot"), r.metadata.get("tip_link")) for r in recordings
+             if isinstance(r.metadata, dict) and r.metadata.get("robot")}
+    if len(found) > 1:
+        raise InputError(f"the recordings come from different robots {sorted(name for name, _ in found)}; "
+                         "pass --robot")
+    return found.pop() if found else None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -102,9 +103,11 @@ def run(args: argparse.Namespace) -> int:
 
     settings = settings_from_args(args)
     recs = [Recording.load(path) for path in args.recordings]
-    robot = args.robot or recorded_robot(recs) or "planar2"
+    recorded = recorded_robot(recs) if not args.robot else None
+    robot = args.robot or (recorded[0] if recorded else "planar2")
+    tip_link = args.tip_link or (recorded[1] if recorded else None)
     kind = args.model if args.model != "auto" else ("paper" if robot == "planar2" else "base")
-    model = resolve_model(robot, kind, tip_link=args.tip_link)
+    model = resolve_model(robot, kind, tip_link=tip_link)
     sigma2 = np.array(args.sigma2) if args.sigma2 else None
     if sigma2 is not None and sigma2.size == 1:
         sigma2 = np.full(model.n_dof, sigma2[0])

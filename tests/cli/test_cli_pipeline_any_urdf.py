@@ -1,0 +1,36 @@
+"""design -> collect -> identify -> validate from the command line on a URDF given by path,
+each step finding the robot from the previous step's file (run from different folders)."""
+
+import json
+import shutil
+
+import numpy as np
+
+from dynid_env.cli import main
+from dynid_env.robots import builtin_urdf_path
+
+
+def test_pipeline_on_a_urdf_path_needs_the_robot_only_once(tmp_path, monkeypatch, capsys):
+    work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
+    work.mkdir(), elsewhere.mkdir()
+    shutil.copy(builtin_urdf_path("planar2"), work / "my_arm.urdf")
+    monkeypatch.chdir(work)
+    assert main(["design", "my_arm.urdf", "-c", "dopt", "-N", "3", "-T", "10", "--rate", "10", "--starts", "1",
+                 "--maxiter", "30", "--out", "design", "--quiet"]) == 0
+    meta = json.loads((work / "design" / "trajectory.json").read_text())["metadata"]
+    assert meta["robot"] == str((work / "my_arm.urdf").resolve()) and meta["model"] == "BaseParameterModel"
+    monkeypatch.chdir(elsewhere)  # relative paths of the first folder no longer resolve
+    traj = str(work / "design" / "trajectory.json")
+    assert main(["collect", traj, "-o", "ident.npz", "--periods", "3", "--noise", "0.05", "--seed", "1",
+                 "--quiet"]) == 0
+    assert main(["collect", traj, "-o", "val.npz", "--periods", "1", "--noise", "0.05", "--seed", "2",
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["identify", "ident.npz", "--sigma2", "0.0025", "-o", "result.json"]) == 0
+    assert f"of {(work / 'my_arm.urdf').resolve()} (base parameters)" in capsys.readouterr().out
+    res = json.loads((elsewhere / "result.json").read_text())
+    z = (np.array(res["theta"]) - np.array(res["truth"])) / np.array(res["std"])
+    assert len(z) == 10 and np.abs(z).max() < 4.5
+    assert main(["validate", "result.json", "val.npz", "--json"]) == 0
+    rms = np.array(json.loads(capsys.readouterr().out)["rms"])
+    np.testing.assert_allclose(rms, 0.05, rtol=0.2)  # the residual is the sensor noise
