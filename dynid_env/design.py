@@ -47,8 +47,8 @@ from .errors import InfeasibleError, InputError
 from .input_checks import reject_unknown
 from .trajectory import FourierTrajectory
 
-__all__ = ["design_trajectory", "DesignResult", "DesignStart", "resolve_criterion", "evaluate_all_criteria",
-           "TABLE1_CRITERIA"]
+__all__ = ["design_trajectory", "random_excitation", "DesignResult", "DesignStart", "resolve_criterion",
+           "evaluate_all_criteria", "TABLE1_CRITERIA"]
 
 #: Criteria reported for every optimum (the paper's Table 1 rows with default weights, F2 included).
 TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard")
@@ -316,6 +316,33 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                 "sigma": None if problem.Sigma is None else _sigma_summary(problem)}
     return DesignResult(criterion=crit, starts=results, settings=settings,
                         wall_time=time.perf_counter() - t_all, best_index=best.index)
+
+
+def random_excitation(model, *, limits=None, n_harmonics: int = 5, period: float = 20.0, rate: float = 100.0,
+                      fill: float = 0.8, seed: int = 0):
+    """A random, not optimised, trajectory of the same family: for measuring the noise (paper 4.2).
+
+    A seeded random direction of the Fourier coefficients (``q = dq = ddq = 0``
+    at t0, like every design) scaled so that its largest signal reaches ``fill``
+    of its limit -- at every instant, as :meth:`DesignProblem.certified_scale`
+    bounds it.  Returns ``(trajectory, criteria)``: a
+    :class:`~dynid_env.trajectory.FourierTrajectory` and every Table 1
+    criterion at it (on the ``rate`` grid, unit noise).
+    """
+    if not 0.0 < float(fill) <= 1.0:
+        raise InputError(f"fill must be in (0, 1] (a share of the limits), got {fill}")
+    problem = DesignProblem(model, limits if limits is not None else model.limits, n_harmonics=n_harmonics,
+                            period=period, rate=rate)
+    rng = np.random.default_rng(int(seed))
+    for _ in range(20):
+        z = rng.standard_normal(problem.n_z)
+        s = problem.certified_scale(z)
+        if math.isfinite(s) and s > 0:
+            z = z * s * float(fill)
+            W = problem.observation_matrix(z, sign_eps=0.0)
+            return problem.trajectory(z), evaluate_all_criteria(W)
+    raise InfeasibleError("no random trajectory fits the limits (every direction is blocked); "
+                          "check that the limits leave room around q = 0")
 
 
 # -- internals --------------------------------------------------------------------------

@@ -58,6 +58,10 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed; start i uses default_rng([seed, i]) [0]")
     p.add_argument("--maxiter", type=int, default=300, help="SLSQP iterations per stage [300]")
     p.add_argument("--csv-rate", type=float, help="rate of the CSV samples for the controller, Hz [--rate]")
+    p.add_argument("--random", type=float, metavar="FILL", default=None,
+                   help="write a random, not optimised, trajectory whose largest signal reaches FILL (0-1] of "
+                        "its limit -- for measuring the noise (paper 4.2); uses --harmonics, --period, --rate, "
+                        "--seed and the limits")
     p.add_argument("--out", default="design_out", help="output folder [design_out]")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
@@ -151,10 +155,29 @@ def run(args: argparse.Namespace) -> int:
     from ..design import design_trajectory
     from ..trajectory_plot import plot_trajectory
 
+    from ..robots import robot_reference
+
     robot, model, limits, sigma = build_setting(args)
     options = parse_options(args.option)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    files = ["trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"]
+    if args.random is not None:
+        from ..design import random_excitation
+
+        traj, criteria = random_excitation(model, limits=limits, n_harmonics=args.harmonics, period=args.period,
+                                           rate=args.rate, fill=args.random, seed=args.seed)
+        meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
+                "criterion": None, "random_fill": args.random, "seed": args.seed}
+        traj.save_json(out / "trajectory.json", limits=limits, criteria=criteria, metadata=meta)
+        traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
+        plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
+                        title=f"{args.robot}: random trajectory at {args.random:g} of the limits "
+                              f"(cond {criteria['cond']:.3f})")
+        (out / "summary.json").write_text(json.dumps({**meta, "criteria": criteria, "files": files}, indent=2))
+        print(f"random trajectory (seed {args.seed}, {args.random:g} of the limits): cond = {criteria['cond']:.4f}, "
+              f"F2 = {criteria['dopt']:.4f} (unit noise) -> {out}/")
+        return 0
 
     def progress(i, n, res):
         if args.quiet:
@@ -169,8 +192,6 @@ def run(args: argparse.Namespace) -> int:
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, progress=progress)
     best = result.best
-    from ..robots import robot_reference
-
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
             "criterion": result.criterion.name,
             "options": result.criterion.options, "seed": args.seed, "start": best.index}
@@ -180,8 +201,7 @@ def run(args: argparse.Namespace) -> int:
     plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
                     title=f"{args.robot}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
                           f"F2 {best.criteria['dopt']:.3f})")
-    summary = {**result.to_dict(), "robot": args.robot, "model": type(model).__name__,
-               "files": ["trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"]}
+    summary = {**result.to_dict(), "robot": args.robot, "model": type(model).__name__, "files": files}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=repr))
     print(f"best start {best.index}: {result.criterion.name} = {best.value:.6g}, cond = {best.criteria['cond']:.4f}, "
           f"F2 = {best.criteria['dopt']:.4f}, limit margin {best.grid['max_violation']:.1e} violation; "
