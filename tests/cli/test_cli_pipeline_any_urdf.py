@@ -1,4 +1,5 @@
-"""design -> collect -> identify -> validate from the command line on a URDF given by path,
+"""design (random and optimised) -> collect -> identify --noise-from -> validate from the command line on a
+URDF given by path (the flow of docs/your-arm.md),
 each step finding the robot from the previous step's file (run from different folders)."""
 
 import json
@@ -25,10 +26,18 @@ def test_pipeline_on_a_urdf_path_needs_the_robot_only_once(tmp_path, monkeypatch
                  "--quiet"]) == 0
     assert main(["collect", traj, "-o", "val.npz", "--periods", "1", "--noise", "0.05", "--seed", "2",
                  "--quiet"]) == 0
+    # the noise measured on a random trajectory (docs/your-arm.md, paper 4.2)
+    monkeypatch.chdir(work)
+    assert main(["design", "my_arm.urdf", "--random", "0.8", "-N", "3", "-T", "10", "--rate", "10", "--seed", "4",
+                 "--out", "random", "--quiet"]) == 0
+    monkeypatch.chdir(elsewhere)
+    assert main(["collect", str(work / "random" / "trajectory.json"), "-o", "noise.npz", "--periods", "2",
+                 "--noise", "0.05", "--seed", "3", "--quiet"]) == 0
     capsys.readouterr()
-    assert main(["identify", "ident.npz", "--sigma2", "0.0025", "-o", "result.json"]) == 0
+    assert main(["identify", "ident.npz", "--noise-from", "noise.npz", "-o", "result.json"]) == 0
     assert f"of {(work / 'my_arm.urdf').resolve()} (base parameters)" in capsys.readouterr().out
     res = json.loads((elsewhere / "result.json").read_text())
+    np.testing.assert_allclose(res["sigma2_assumed"], 0.0025, rtol=0.25)
     z = (np.array(res["theta"]) - np.array(res["truth"])) / np.array(res["std"])
     assert len(z) == 10 and np.abs(z).max() < 4.5
     assert main(["validate", "result.json", "val.npz", "--json"]) == 0
