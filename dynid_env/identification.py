@@ -160,9 +160,10 @@ class IdentificationResult:
         with np.errstate(divide="ignore", invalid="ignore"):
             return (self.theta - self.truth) / self.std
 
-    def table(self) -> str:
-        """Markdown table: name, estimate, std, relative std (%), truth."""
-        head = "| parameter | estimate | std | rel. std (%) |" + (" truth |" if self.truth is not None else "")
+    def table(self, reference: str = "truth") -> str:
+        """Markdown table: name, estimate, std, relative std (%) and the model's own value of each
+        parameter, headed ``reference`` -- the truth in simulation, the URDF's value on a real arm."""
+        head = "| parameter | estimate | std | rel. std (%) |" + (f" {reference} |" if self.truth is not None else "")
         rule = "|---|---:|---:|---:|" + ("---:|" if self.truth is not None else "")
         rows = [head, rule]
         for i, nm in enumerate(self.param_names):

@@ -134,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
     if "tau_period_spread" in result.extras:
         print(f"per-period spread (std over periods): torque {np.round(result.extras['tau_period_spread'], 4).tolist()} "
               f"N m, position {np.format_float_scientific(max(result.extras['q_period_spread']), 2)} rad (max)")
-    print(result.table())
+    # the model's own values are the truth only for data the model's simulation produced
+    simulated = all(r.metadata.get("deterministic") is True or r.metadata.get("source") == "model" for r in recs)
+    print(result.table("truth" if simulated else "URDF"))
     print(f"wrote {path}")
     return 0

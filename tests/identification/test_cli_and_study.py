@@ -101,3 +101,16 @@ def test_identify_takes_the_robot_from_the_recording(tmp_path, capsys):
     mixed = rec.save(tmp_path / "xarm.npz")
     assert main(["identify", str(path), str(mixed), "--sigma2", "0.01"]) == 2
     assert "different robots ['kuka_iiwa', 'xarm6']" in capsys.readouterr().err
+
+
+def test_the_reference_column_says_truth_only_for_simulated_data(files, tmp_path, capsys):
+    from dynid_env.recording import Recording
+
+    assert main(["identify", files["ident"], "--sigma2", "5.0832", "0.0499", "-o", str(tmp_path / "a.json")]) == 0
+    assert "| truth |" in capsys.readouterr().out  # made by the model itself
+    rec = Recording.load(files["ident"])
+    rec.metadata = {"backend": "network", "deterministic": False}  # as a real arm's recording says
+    path = rec.save(tmp_path / "real.npz")
+    assert main(["identify", str(path), "--sigma2", "5.0832", "0.0499", "-o", str(tmp_path / "b.json")]) == 0
+    out = capsys.readouterr().out
+    assert "| URDF |" in out and "truth" not in out
