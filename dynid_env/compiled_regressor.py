@@ -40,7 +40,7 @@ def built() -> bool:
 
 
 def enabled() -> bool:
-    """True if :meth:`RobotModel.regressor` will use the compiled kernel for real input."""
+    """True if :meth:`RobotModel.regressor` will use the compiled kernel (real input, complex steps)."""
     return _kernel is not None and os.environ.get(DISABLE_ENV, "").strip() in ("", "0")
 
 
