@@ -37,7 +37,8 @@ def _write_table(out: Path, stem: str, header: list[str], rows: list[list], titl
         w.writerow(header)
         w.writerows([[("" if v is None else v) for v in r] for r in rows])
     lines = [f"## {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(_fmt(v) if isinstance(v, float) else str(v) for v in r) + " |" for r in rows]
+    lines += ["| " + " | ".join(_fmt(v) if v is None or isinstance(v, float) else str(v) for v in r) + " |"
+              for r in rows]
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
 
 
@@ -65,6 +66,10 @@ def _versions(spec) -> dict:
     return {"python": platform.python_version(), "packages": deps, "plugins": plugins}
 
 
+#: a truth below this share of the largest |truth| counts as zero (no relative error)
+ZERO_TRUTH = 1e-9
+
+
 def group_estimates(spec, records, truth, names):
     """Per (criterion, estimator, noise, assumed): stacked estimates and failures."""
     groups = defaultdict(lambda: {"theta": [], "std": [], "failed": []})
@@ -87,10 +92,14 @@ def group_estimates(spec, records, truth, names):
         if theta.shape[0]:
             mean = theta.mean(axis=0)
             emp_std = theta.std(axis=0, ddof=1) if theta.shape[0] > 1 else np.full(len(names), np.nan)
-            rel_err = (theta - truth) / np.where(truth != 0, np.abs(truth), 1.0)
+            # a relative error needs a truth that is not zero: parameters whose truth is zero to
+            # rounding (a symmetric link's XY, say) get None and stay out of the mean
+            nonzero = np.abs(truth) > ZERO_TRUTH * max(float(np.abs(truth).max()), np.finfo(float).tiny)
+            rel_err = (theta - truth) / np.where(nonzero, np.abs(truth), np.nan)
+            rel_rmse = 100 * np.sqrt((rel_err ** 2).mean(axis=0))
             item.update(mean=mean.tolist(), empirical_std=emp_std.tolist(),
-                        rel_rmse_percent=(100 * np.sqrt((rel_err ** 2).mean(axis=0))).tolist(),
-                        mean_rel_rmse_percent=float(100 * np.sqrt((rel_err ** 2).mean(axis=0)).mean()),
+                        rel_rmse_percent=[float(v) if k else None for v, k in zip(rel_rmse, nonzero)],
+                        mean_rel_rmse_percent=float(rel_rmse[nonzero].mean()) if nonzero.any() else None,
                         reported_std=np.mean(g["std"], axis=0).tolist() if g["std"] else None,
                         rel_errors=rel_err.tolist())
         summary.append(item)
@@ -124,7 +133,8 @@ def write_report(run) -> dict:
         if g["n_ok"]:
             rows_est.append(base + [f"{m:.4g} ({100 * s / abs(m):.2g}%)" if np.isfinite(s) and m else f"{m:.4g}"
                                     for m, s in zip(g["mean"], g["empirical_std"])])
-            rows_acc.append(base + [float(v) for v in g["rel_rmse_percent"]] + [g["mean_rel_rmse_percent"]])
+            rows_acc.append(base + [None if v is None else float(v) for v in g["rel_rmse_percent"]]
+                            + [g["mean_rel_rmse_percent"]])
         else:
             rows_est.append(base + ["-"] * len(names))
             rows_acc.append(base + [None] * (len(names) + 1))
@@ -176,12 +186,14 @@ def _plots(out: Path, designs, groups, names) -> list[str]:
     with_err = [g for g in groups if g["n_ok"] and g["noise_index"] == 0]
     if with_err:
         crits = sorted({g["criterion"] for g in with_err})
-        fig, axes = plt.subplots(len(crits), 1, figsize=(max(6, 0.9 * len(names) * 1.5), 3.2 * len(crits)), squeeze=False)
+        fig, axes = plt.subplots(len(crits), 1, figsize=(min(max(6, 1.35 * len(names)), 40), 3.2 * len(crits)),
+                                 squeeze=False)
         for ax, crit in zip(axes[:, 0], crits):
             gs = [g for g in with_err if g["criterion"] == crit]
             width = 0.8 / len(gs)
             for k, g in enumerate(gs):
                 err = 100 * np.asarray(g["rel_errors"])
+                err = [col[np.isfinite(col)] for col in err.T]  # zero-truth parameters have no relative error
                 pos = np.arange(len(names)) + (k - (len(gs) - 1) / 2) * width
                 bp = ax.boxplot(err, positions=pos, widths=width * 0.9, patch_artist=True, showfliers=False)
                 for box in bp["boxes"]:

@@ -88,6 +88,35 @@ def _all_cells(spec: SuiteSpec) -> list[str]:
     return keys
 
 
+def check_suite(spec: SuiteSpec) -> None:
+    """Refuse, before any cell runs, what no cell could do: an unknown criterion or estimator name
+    or option (with the closest names), or noise variances that do not fit the robot's joints.
+    A plugin that *fails* while running still fails only its own cells."""
+    from plugins import get_host
+
+    from ..design import resolve_criterion
+    from ..errors import DynIdError
+    from .cells import _model
+
+    host = get_host()
+    for kind, choices in (("criteria", spec.criteria), ("estimators", spec.estimators)):
+        for i, choice in enumerate(choices):
+            try:
+                if kind == "criteria":
+                    resolve_criterion(choice.name, choice.options, host=host)
+                else:
+                    host.estimators.get(choice.name)(**choice.options)
+            except DynIdError as exc:
+                raise InputError(f"suite: {kind}[{i}] ({choice.key}): {exc}") from exc
+    n_dof = _model(spec).n_dof
+    for where, values in ([(f"noise.levels[{i}]", v) for i, v in enumerate(spec.levels)]
+                          + [(f"noise.assumed[{i}]", v) for i, v in enumerate(spec.assumed) if v != "true"]
+                          + [("design.sigma", spec.design_sigma)]):
+        if len(values) != n_dof:
+            raise InputError(f"suite: {where} has {len(values)} variances; robot {spec.robot!r} has {n_dof} joints "
+                             "(one variance per joint)")
+
+
 def run_suite(spec: SuiteSpec, out_dir, *, executor: Executor | None = None, jobs: int | None = None,
               resume: bool = False, progress=None, chunk: int | None = None) -> SuiteRun:
     """Run every cell of ``spec`` not yet in ``out_dir/results.jsonl``.
@@ -102,6 +131,7 @@ def run_suite(spec: SuiteSpec, out_dir, *, executor: Executor | None = None, job
     chunk : trials per estimation task (default: enough tasks to keep every worker busy, at most 10).
     """
     t_start = time.perf_counter()
+    check_suite(spec)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     meta_path, res_path = out_dir / "suite.json", out_dir / RESULTS

@@ -72,7 +72,9 @@ def test_any_executor_gives_the_same_results(reference, tmp_path):
     assert _strip(run.records) == _strip(reference.records)
 
 
-def test_a_failing_plugin_is_recorded_and_the_rest_completes(tmp_path, monkeypatch):
+@pytest.fixture
+def broken_plugins(monkeypatch):
+    """A plugin host with two estimators that fail at run time: one raises, one returns NaN."""
     import plugins
     from plugins import PluginHost, hookimpl
     from plugins.estimator import Estimator
@@ -98,6 +100,10 @@ def test_a_failing_plugin_is_recorded_and_the_rest_completes(tmp_path, monkeypat
     host = PluginHost()
     host.register(Extra(), name="test-extra")
     monkeypatch.setattr(plugins, "get_host", lambda: host)
+    return host
+
+
+def test_a_failing_plugin_is_recorded_and_the_rest_completes(tmp_path, broken_plugins):
     doc = dict(SMALL, estimators=[{"name": "wls"}, {"name": "broken"}, {"name": "nans"}], data={"trials": 2})
     run = run_suite(SuiteSpec.from_dict(doc), tmp_path, jobs=1)
     failed = {r["estimator"]: r["error"] for r in run.failed}
@@ -108,7 +114,7 @@ def test_a_failing_plugin_is_recorded_and_the_rest_completes(tmp_path, monkeypat
     assert len(lines) == len(run.records)
 
 
-def test_cli_exit_status_and_resume(tmp_path, capsys):
+def test_cli_exit_status_and_resume(tmp_path, capsys, broken_plugins):
     from dynid_env.cli import main
 
     suite = tmp_path / "s.toml"
@@ -123,15 +129,28 @@ name = "cond"
 [[estimators]]
 name = "wls"
 [[estimators]]
-name = "no_such_estimator"
+name = "broken"
 [data]
 trials = 2
 """)
     assert main(["compare", str(suite), "-o", str(tmp_path / "out"), "-j", "1", "--quiet"]) == 1
     captured = capsys.readouterr()
-    assert "2 failed" in captured.out and "no_such_estimator" in captured.err
+    assert "2 failed" in captured.out and "deliberately broken" in captured.err
     assert main(["compare", str(suite), "-o", str(tmp_path / "out"), "-j", "1", "--quiet", "--resume"]) == 1
     assert "0 computed" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"estimators": [{"name": "wls"}, {"name": "no_such_estimator"}]},
+     r"estimators\[1\] \(no_such_estimator\): unknown estimator 'no_such_estimator'"),
+    ({"criteria": [{"name": "hadamrd"}]}, r"criteria\[0\] \(hadamrd\): unknown criterion 'hadamrd'; did you mean 'hadamard'"),
+    ({"criteria": [{"name": "cond_dopt", "options": {"omega": -75}}]}, r"criteria\[0\] .*omega"),
+    ({"noise": {"levels": [[1.0, 1.0, 1.0]]}}, r"noise.levels\[0\] has 3 variances; robot 'planar2' has 2 joints"),
+])
+def test_what_no_cell_could_run_is_refused_before_any_cell(tmp_path, change, match):
+    with pytest.raises(InputError, match=match):
+        run_suite(SuiteSpec.from_dict(dict(SMALL, **change)), tmp_path, jobs=1)
+    assert not (tmp_path / "results.jsonl").exists()
 
 
 @pytest.mark.parametrize("doc, match", [
@@ -159,3 +178,17 @@ def test_read_results_skips_a_torn_line(tmp_path):
     p = tmp_path / "r.jsonl"
     p.write_text('{"key": "a", "status": "ok"}\n{"key": "b", "sta')
     assert list(read_results(p)) == ["a"]
+
+
+def test_parameters_whose_truth_is_zero_have_no_relative_error():
+    from types import SimpleNamespace
+
+    from dynid_env.suite.report import group_estimates
+
+    spec = SimpleNamespace(levels=[[1.0]], assumed=["true"])
+    truth = np.array([2.0, 0.0, 1e-17])  # the last is zero to rounding (a base-parameter combination)
+    records = [{"kind": "estimate", "criterion": "c", "estimator": "e", "noise": 0, "assumed": 0, "status": "ok",
+                "theta": [2.0 + d, 0.01, 0.02]} for d in (0.1, -0.1)]
+    (g,) = group_estimates(spec, records, truth, ["a", "b", "c"])
+    assert g["rel_rmse_percent"][1:] == [None, None]
+    assert g["rel_rmse_percent"][0] == pytest.approx(5.0) and g["mean_rel_rmse_percent"] == pytest.approx(5.0)
