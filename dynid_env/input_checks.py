@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import NonFiniteError, ShapeError, UnknownOptionError
+from .errors import InputError, NonFiniteError, ShapeError, UnknownOptionError
 
 
 def as_float_array(x, name: str, *, ndim: int | None = None, shape: Sequence[int | None] | None = None,
@@ -71,6 +71,22 @@ def check_states(q, dq, ddq, n_dof: int, *, allow_complex: bool = False):
         m = arr.shape[0]
         out.append(arr)
     return tuple(out)
+
+
+def check_limit_values(limits, positive: Sequence[str]) -> None:
+    """Joint limits given as arrays by name (``limits[key]``): raise :class:`InputError` naming the
+    first joint where one of ``positive`` is not > 0 (``inf`` = unbounded) or ``lower < upper`` fails."""
+    for key in positive:
+        bad = np.flatnonzero(~(np.asarray(limits[key]) > 0))
+        if bad.size:
+            j = bad[0]
+            raise InputError(f"expected limits.{key} > 0 for every joint, joint {j + 1} has {float(limits[key][j])!r}; "
+                             "give a positive bound (inf means unbounded)")
+    bad = np.flatnonzero(~(np.asarray(limits["lower"]) < np.asarray(limits["upper"])))
+    if bad.size:
+        j = bad[0]
+        raise InputError(f"expected limits.lower < limits.upper, joint {j + 1} has "
+                         f"[{float(limits['lower'][j])!r}, {float(limits['upper'][j])!r}]")
 
 
 def reject_unknown(kwargs: dict, where: str, allowed: Sequence[str]) -> None:

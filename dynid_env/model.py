@@ -28,7 +28,7 @@ import numpy as np
 
 from . import compiled_regressor
 from .errors import InputError, ShapeError
-from .input_checks import as_float_array, check_finite, check_states
+from .input_checks import as_float_array, check_finite, check_limit_values, check_states
 from .regressor import SMALL_BATCH, small_batch_regressor, standard_regressor
 from .urdf import ChainJoint
 
@@ -59,12 +59,10 @@ class JointLimits:
             if key not in self.FIELDS:
                 raise InputError(f"unknown limit {key!r}; expected one of {', '.join(self.FIELDS)}")
             arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 else as_float_array(value, f"limits.{key}", shape=(n,))
-            if key not in ("lower",) and np.any(arr <= 0) and key != "upper":
-                raise InputError(f"limits.{key} must be > 0 for every joint, got {arr.tolist()}")
             new[key] = arr
         out = replace(self, **new)
-        if np.any(out.lower >= out.upper):
-            raise InputError(f"limits: lower must be < upper for every joint, got lower={out.lower.tolist()} upper={out.upper.tolist()}")
+        check_limit_values({k: getattr(out, k) for k in self.FIELDS},
+                           positive=[k for k in new if k not in ("lower", "upper")])
         return out
 
     def to_dict(self) -> dict:

@@ -81,7 +81,7 @@ from plugins.backend import Backend, BackendState, Status
 
 from .errors import (BackendError, BackendTimeoutError, DynIdError, InputError, ProtocolError, SafetyStop,
                      ShapeError, UnsafeCommandError)
-from .input_checks import as_float_array, reject_unknown
+from .input_checks import as_float_array, check_limit_values, reject_unknown
 
 __all__ = ["SafetySupervisor", "SafetyEvent", "TrajectoryCheck", "check_trajectory", "STOP_REASONS"]
 
@@ -212,15 +212,7 @@ def _limit_arrays(limits, n: int | None, *, effort=None) -> dict:
             n = int(np.size(value))
         out[key] = _per_joint(value, n, f"limits.{key}")
     out["lower"] = np.where(np.isfinite(out["lower"]), out["lower"], -np.inf)
-    for key in ("velocity", "acceleration", "effort"):
-        bad = np.flatnonzero(~(out[key] > 0))
-        if bad.size:
-            raise InputError(f"limits.{key} must be > 0 for every joint (inf for none); joint {bad[0] + 1} "
-                             f"has {out[key][bad[0]]!r}")
-    bad = np.flatnonzero(~(out["lower"] < out["upper"]))
-    if bad.size:
-        j = bad[0]
-        raise InputError(f"limits need lower < upper; joint {j + 1} has [{out['lower'][j]!r}, {out['upper'][j]!r}]")
+    check_limit_values(out, positive=("velocity", "acceleration", "effort"))
     return out
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, ShapeError
-from .input_checks import as_float_array, check_finite
+from .input_checks import as_float_array, check_finite, check_limit_values
 
 __all__ = [
     "FourierTrajectory",
@@ -127,16 +127,7 @@ class TrajectoryLimits:
                 raise ShapeError(f"expected limits.{name} of shape ({n if n else 'n_dof'},), got {arr.shape}")
             n = arr.shape[0]
             arrays[name] = arr.copy()
-        for name in ("velocity", "acceleration"):
-            bad = np.flatnonzero(~(arrays[name] > 0))
-            if bad.size:
-                raise InputError(f"expected limits.{name} > 0 for every joint, joint {bad[0] + 1} has "
-                                 f"{arrays[name][bad[0]]!r}; give a positive bound (inf means unbounded)")
-        bad = np.flatnonzero(~(arrays["lower"] < arrays["upper"]))
-        if bad.size:
-            j = bad[0]
-            raise InputError(f"expected limits.lower < limits.upper, joint {j + 1} has "
-                             f"[{arrays['lower'][j]!r}, {arrays['upper'][j]!r}]")
+        check_limit_values(arrays, positive=("velocity", "acceleration"))
         for name, arr in arrays.items():
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
