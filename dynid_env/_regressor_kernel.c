@@ -6,7 +6,7 @@
  * It uses only the stable ABI of CPython >= 3.11 (buffers, no numpy headers),
  * so it does not depend on the numpy version it is used with.
  *
- * rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint)
+ * rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint[, sign_eps, flags])
  * rnea_regressor_dual(...): the same arguments with complex128 q, dq, ddq and
  *   out, computed as dual numbers: exact to first order in the imaginary parts
  *   (the complex-step regime), not general complex arithmetic.
@@ -15,8 +15,10 @@
  *   gravity  float64 (3,)
  *   q,dq,ddq float64 (M, n_dof), C order
  *   out      float64 (M, n_dof, n_dof * n_per_joint), C order, zeroed by the
- *            caller; the kernel writes the ten inertial columns of every link
- *            (XX XY XZ YY YZ ZZ MX MY MZ M) and nothing else.
+ *            caller; the kernel writes every non-zero entry: the ten inertial
+ *            columns of every link (XX XY XZ YY YZ ZZ MX MY MZ M) and the joint
+ *            columns FV, FC (sign(dq), or tanh(dq / sign_eps) if sign_eps > 0)
+ *            and, by flags, IA (1) and OFF (2); n_per_joint = 12 + their count.
  * All buffers must be C-contiguous; the Python wrapper ensures it.  The
  * recursion itself is in _regressor_kernel_body.h, written once for both.
  */
@@ -41,6 +43,8 @@
 #define LIFT(x) ((double)(x))
 #define SIN(a) sin(a)
 #define COS(a) cos(a)
+#define TANH_OVER(a, e) tanh((a) / (e))
+#define SIGN(a) ((double)(((a) > 0) - ((a) < 0)))
 #include "_regressor_kernel_body.h"
 #undef S
 #undef FN
@@ -52,6 +56,8 @@
 #undef LIFT
 #undef SIN
 #undef COS
+#undef TANH_OVER
+#undef SIGN
 
 /* complex input in the complex-step regime: a dual number, exact to first
  * order in the imaginary part (the terms dropped are O(im^2) relative, below
@@ -69,6 +75,12 @@ static inline dual d_scale(dual a, double k) { return (dual){a.re * k, a.im * k}
 static inline dual d_lift(double x) { return (dual){x, 0.0}; }
 static inline dual d_sin(dual a) { return (dual){sin(a.re), cos(a.re) * a.im}; }
 static inline dual d_cos(dual a) { return (dual){cos(a.re), -sin(a.re) * a.im}; }
+static inline dual d_tanh_over(dual a, double e)
+{
+    const double t = tanh(a.re / e);
+    return (dual){t, (1.0 - t * t) * a.im / e};
+}
+static inline dual d_sign(dual a) { return (dual){(double)((a.re > 0) - (a.re < 0)), 0.0}; }
 
 #define S dual
 #define FN(name) name##_dual
@@ -80,6 +92,8 @@ static inline dual d_cos(dual a) { return (dual){cos(a.re), -sin(a.re) * a.im}; 
 #define LIFT d_lift
 #define SIN d_sin
 #define COS d_cos
+#define TANH_OVER d_tanh_over
+#define SIGN d_sign
 #include "_regressor_kernel_body.h"
 
 static int check_len(const char *name, const Py_buffer *buf, Py_ssize_t expected)
@@ -96,13 +110,17 @@ static int check_len(const char *name, const Py_buffer *buf, Py_ssize_t expected
 static PyObject *run(PyObject *args, const char *fmt, int itemsize)
 {
     Py_buffer consts, grav, q, dq, ddq, out;
-    int n, npj;
-    if (!PyArg_ParseTuple(args, fmt, &consts, &grav, &q, &dq, &ddq, &out, &n, &npj))
+    int n, npj, flags = 0;
+    double sign_eps = 0.0;
+    if (!PyArg_ParseTuple(args, fmt, &consts, &grav, &q, &dq, &ddq, &out, &n, &npj, &sign_eps, &flags))
         return NULL;
     PyObject *result = NULL;
     void *work = NULL;
-    if (n < 1 || npj < 10) {
-        PyErr_Format(PyExc_ValueError, "rnea_regressor: need n_dof >= 1 and n_per_joint >= 10, got %d and %d", n, npj);
+    const int need = 12 + (flags & 1) + ((flags >> 1) & 1);
+    if (n < 1 || npj != need || flags < 0 || flags > 3) {
+        PyErr_Format(PyExc_ValueError,
+                     "rnea_regressor: need n_dof >= 1, flags in 0..3 and n_per_joint == %d for flags %d; got %d, %d",
+                     need, flags, n, npj);
         goto done;
     }
     const Py_ssize_t m = q.len / ((Py_ssize_t)sizeof(double) * itemsize * n);
@@ -118,9 +136,9 @@ static PyObject *run(PyObject *args, const char *fmt, int itemsize)
     }
     Py_BEGIN_ALLOW_THREADS
     if (itemsize == 1)
-        samples_real(m, n, npj, consts.buf, grav.buf, q.buf, dq.buf, ddq.buf, out.buf, work);
+        samples_real(m, n, npj, sign_eps, flags, consts.buf, grav.buf, q.buf, dq.buf, ddq.buf, out.buf, work);
     else
-        samples_dual(m, n, npj, consts.buf, grav.buf, q.buf, dq.buf, ddq.buf, out.buf, work);
+        samples_dual(m, n, npj, sign_eps, flags, consts.buf, grav.buf, q.buf, dq.buf, ddq.buf, out.buf, work);
     Py_END_ALLOW_THREADS
     result = Py_NewRef(Py_None);
 done:
@@ -137,18 +155,18 @@ done:
 static PyObject *rnea_regressor(PyObject *self, PyObject *args)
 {
     (void)self;
-    return run(args, "y*y*y*y*y*w*ii:rnea_regressor", 1);
+    return run(args, "y*y*y*y*y*w*ii|di:rnea_regressor", 1);
 }
 
 static PyObject *rnea_regressor_dual(PyObject *self, PyObject *args)
 {
     (void)self;
-    return run(args, "y*y*y*y*y*w*ii:rnea_regressor_dual", 2);
+    return run(args, "y*y*y*y*y*w*ii|di:rnea_regressor_dual", 2);
 }
 
 static PyMethodDef methods[] = {
     {"rnea_regressor", rnea_regressor, METH_VARARGS,
-     "rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint): fill the inertial columns of out."},
+     "rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint, sign_eps=0, flags=0): fill out."},
     {"rnea_regressor_dual", rnea_regressor_dual, METH_VARARGS,
      "The same for complex128 q, dq, ddq, out, exact to first order in the imaginary parts (complex step)."},
     {NULL, NULL, 0, NULL},

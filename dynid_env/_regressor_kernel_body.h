@@ -2,7 +2,8 @@
  * The Newton--Euler regressor of one sample, written once for a scalar type S.
  * Included twice by _regressor_kernel.c: S = double (real input) and S = dual
  * (first order in the imaginary part: the complex-step regime).  The includer
- * defines S, FN(name) and the operations ADD SUB MUL NEG SCALE LIFT SIN COS.
+ * defines S, FN(name) and the operations ADD SUB MUL NEG SCALE LIFT SIN COS, TANH_OVER(a, e)
+ * (tanh(a / e)) and SIGN.
  * The equations are those of dynid_env/regressor.py's docstring.
  */
 
@@ -132,13 +133,29 @@ static void FN(project)(int n, int npj, const double *consts, const S *work, S *
     }
 }
 
+/* The per-joint columns of one sample's Y: FV = dq, FC = sign(dq) or tanh(dq / sign_eps), and
+ * the optional rotor inertia IA = ddq (flags & 1) and Coulomb offset OFF = 1 (flags & 2). */
+static void FN(joint_columns)(int n, int npj, double sign_eps, int flags, const S *dq, const S *ddq, S *Y)
+{
+    const int N = n * npj;
+    for (int j = 0; j < n; j++) {
+        S *row = Y + (size_t)j * N + (size_t)j * npj;
+        int k = 12;
+        row[10] = dq[j];
+        row[11] = sign_eps > 0 ? TANH_OVER(dq[j], sign_eps) : SIGN(dq[j]);
+        if (flags & 1) row[k++] = ddq[j];
+        if (flags & 2) row[k] = LIFT(1.0);
+    }
+}
+
 /* M samples: q, dq, ddq (M, n); Y (M, n, n * npj), zeroed by the caller. */
-static void FN(samples)(Py_ssize_t m, int n, int npj, const double *consts, const double *g, const S *q, const S *dq,
-                        const S *ddq, S *Y, S *work)
+static void FN(samples)(Py_ssize_t m, int n, int npj, double sign_eps, int flags, const double *consts,
+                        const double *g, const S *q, const S *dq, const S *ddq, S *Y, S *work)
 {
     const Py_ssize_t N = (Py_ssize_t)n * npj;
     for (Py_ssize_t s = 0; s < m; s++) {
         FN(forward)(n, consts, g, q + s * n, dq + s * n, ddq + s * n, work);
         FN(project)(n, npj, consts, work, Y + s * n * N);
+        FN(joint_columns)(n, npj, sign_eps, flags, dq + s * n, ddq + s * n, Y + s * n * N);
     }
 }

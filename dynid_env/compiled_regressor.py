@@ -22,8 +22,6 @@ import os
 
 import numpy as np
 
-from .regressor import _joint_space_columns
-
 DISABLE_ENV = "DYNID_NO_COMPILED"
 
 try:
@@ -98,5 +96,7 @@ def compiled_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarra
     n, npj = model.n_dof, model.n_per_joint
     Y = np.zeros((q.shape[0], n, n * npj), dtype)
     run = _kernel.rnea_regressor_dual if complex_ else _kernel.rnea_regressor
-    run(_constants(model), np.ascontiguousarray(model.gravity, dtype=np.float64), q, dq, ddq, Y, n, npj)
-    return _joint_space_columns(model, Y, dq, ddq, sign_eps)
+    flags = int(bool(model.rotor_inertia)) | 2 * int(bool(model.coulomb_offset))
+    run(_constants(model), np.ascontiguousarray(model.gravity, dtype=np.float64), q, dq, ddq, Y, n, npj,
+        float(sign_eps), flags)
+    return Y

@@ -59,6 +59,11 @@ def check_finite(arr: np.ndarray, name: str, columns: Sequence[str] | None = Non
 
 def check_states(q, dq, ddq, n_dof: int, *, allow_complex: bool = False):
     """Validate a batch of joint states; each of shape (M, n_dof) (a single (n_dof,) row is promoted)."""
+    if (type(q) is np.ndarray and type(dq) is np.ndarray and type(ddq) is np.ndarray
+            and q.dtype == dq.dtype == ddq.dtype == np.float64 and q.ndim == 2 and q.shape[1] == n_dof
+            and q.shape == dq.shape == ddq.shape
+            and np.isfinite(q).all() and np.isfinite(dq).all() and np.isfinite(ddq).all()):
+        return q, dq, ddq  # the common case, checked in one go (a controller calls this every step)
     out = []
     m = None
     for name, x in (("q", q), ("dq", dq), ("ddq", ddq)):

@@ -19,6 +19,8 @@ from dynid_env.robots import load_robot
 def _model(name, rp_urdf):
     if name == "rp+IA+OFF":
         return load_robot(rp_urdf, rotor_inertia=True, coulomb_offset=True)
+    if name == "kuka+OFF":
+        return load_robot("kuka_iiwa", coulomb_offset=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # xarm6's inertia warnings
         return load_robot(name)
@@ -31,7 +33,7 @@ def test_the_install_built_the_compiled_kernel(compiled_kernel):
     assert compiled_regressor.enabled() and compiled_regressor.status() == "compiled kernel (C)"
 
 
-@pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "franka_panda", "xarm6", "rp+IA+OFF"])
+@pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "franka_panda", "xarm6", "rp+IA+OFF", "kuka+OFF"])
 @pytest.mark.parametrize("m", [1, 5, 301])
 def test_compiled_kernel_equals_the_numpy_code(name, m, rp_urdf, compiled_kernel):
     model = _model(name, rp_urdf)
@@ -112,8 +114,12 @@ def test_the_kernel_rejects_buffers_of_the_wrong_size(kuka, compiled_kernel):
         kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 83)), 7, 12)
     with pytest.raises(ValueError, match="ddq has"):
         kernel.rnea_regressor(consts, g, q, q, np.zeros((2, 7)), np.zeros((3, 7, 84)), 7, 12)
-    with pytest.raises(ValueError, match="n_per_joint >= 10"):
+    with pytest.raises(ValueError, match="n_per_joint == 12 for flags 0"):
         kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)), 7, 9)
+    with pytest.raises(ValueError, match="n_per_joint == 14 for flags 3"):  # IA and OFF need two more
+        kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)), 7, 12, 0.0, 3)
+    with pytest.raises(ValueError, match="flags in 0..3"):
+        kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)), 7, 12, 0.0, 4)
     with pytest.raises(TypeError):
         kernel.rnea_regressor(consts, g, q, q, q, np.zeros((3, 7, 84)).tobytes(), 7, 12)  # read-only out
     with pytest.raises(ValueError, match="q has"):  # real q for the complex kernel
