@@ -36,6 +36,11 @@ RESULT_FORMAT = "dynid-env/identification-result"
 MODEL_KINDS = ("paper", "base", "standard")
 
 
+def default_model_kind(robot: str) -> str:
+    """``"paper"`` (its 9 parameters) for the built-in planar2, ``"base"`` for any other arm."""
+    return "paper" if robot == "planar2" else "base"
+
+
 def resolve_model(robot: str = "planar2", kind: str = "paper", *, tip_link: str | None = None):
     """The linear model to identify: ``kind`` = ``"paper"`` (planar2's 9 parameters, paper §4.1),
     ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks)."""

@@ -92,8 +92,9 @@ def run(args) -> int:
     from ..robots import load_robot
     from ..trajectory import FourierTrajectory, load_json_record
 
-    trajectory = FourierTrajectory.load_json(args.trajectory)
-    designed_for = load_json_record(args.trajectory).get("metadata") or {}
+    record = load_json_record(args.trajectory)
+    trajectory = FourierTrajectory.from_dict(record)
+    designed_for = record.get("metadata") or {}
     robot = args.robot or designed_for.get("robot") or "planar2"
     tip_link = args.tip_link or (designed_for.get("tip_link") if not args.robot else None)
     model = load_robot(robot, tip_link=tip_link)

@@ -113,7 +113,9 @@ def build_setting(args):
     robot = load_robot(args.robot, tip_link=args.tip_link)
     kind = args.model
     if kind == "auto":
-        kind = "paper" if args.robot == "planar2" else "base"
+        from ..identification import default_model_kind
+
+        kind = default_model_kind(args.robot)
     if kind == "paper":
         from ..errors import InputError
         from ..paper_model import Planar2PaperModel
@@ -153,9 +155,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ..design import design_trajectory
-    from ..trajectory_plot import plot_trajectory
-
     from ..robots import robot_reference
+    from ..trajectory_plot import plot_trajectory
 
     robot, model, limits, sigma = build_setting(args)
     options = parse_options(args.option)

@@ -95,7 +95,7 @@ def recorded_robot(recordings) -> tuple[str, str | None] | None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..identification import identify, resolve_model
+    from ..identification import default_model_kind, identify, resolve_model
     from ..model_validation import plot_torques, validate_model
     from ..noise import characterise_noise, plot_noise
     from ..processing import process_recording
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     recorded = recorded_robot(recs) if not args.robot else None
     robot = args.robot or (recorded[0] if recorded else "planar2")
     tip_link = args.tip_link or (recorded[1] if recorded else None)
-    kind = args.model if args.model != "auto" else ("paper" if robot == "planar2" else "base")
+    kind = args.model if args.model != "auto" else default_model_kind(robot)
     model = resolve_model(robot, kind, tip_link=tip_link)
     sigma2 = np.array(args.sigma2) if args.sigma2 else None
     if sigma2 is not None and sigma2.size == 1:

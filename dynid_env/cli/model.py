@@ -31,9 +31,8 @@ def run(args: argparse.Namespace) -> int:
     base = compute_base_parameters(model, seed=args.seed)
     report = None
     if args.check:
-        from ..pybullet_reference import compare_with_pybullet
-
         from ..compiled_regressor import status
+        from ..pybullet_reference import compare_with_pybullet
 
         report = compare_with_pybullet(model, n_samples=args.samples, seed=args.seed)
         report["regressor_code"] = status()
