@@ -333,16 +333,9 @@ def random_excitation(model, *, limits=None, n_harmonics: int = 5, period: float
         raise InputError(f"fill must be in (0, 1] (a share of the limits), got {fill}")
     problem = DesignProblem(model, limits if limits is not None else model.limits, n_harmonics=n_harmonics,
                             period=period, rate=rate)
-    rng = np.random.default_rng(int(seed))
-    for _ in range(20):
-        z = rng.standard_normal(problem.n_z)
-        s = problem.certified_scale(z)
-        if math.isfinite(s) and s > 0:
-            z = z * s * float(fill)
-            W = problem.observation_matrix(z, sign_eps=0.0)
-            return problem.trajectory(z), evaluate_all_criteria(W)
-    raise InfeasibleError("no random trajectory fits the limits (every direction is blocked); "
-                          "check that the limits leave room around q = 0")
+    d, s = _random_direction(problem, np.random.default_rng(int(seed)), problem.certified_scale)
+    z = d * s * float(fill)
+    return problem.trajectory(z), evaluate_all_criteria(problem.observation_matrix(z, sign_eps=0.0))
 
 
 # -- internals --------------------------------------------------------------------------
@@ -357,15 +350,21 @@ def _check_identifiable(problem: DesignProblem, rng, start_scale) -> None:
             f"parameters, or the model's parameters are not identifiable (use compute_base_parameters)")
 
 
-def _random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
-    lo, hi = start_scale
+def _random_direction(problem: DesignProblem, rng, scale):
+    """A seeded random direction ``d`` of z and ``scale(d)``, the largest feasible multiple of it."""
     for _ in range(20):
         d = rng.standard_normal(problem.n_z)
-        s = problem.max_feasible_scale(d)
+        s = scale(d)
         if math.isfinite(s) and s > 0:
-            return d * s * rng.uniform(lo, hi)
+            return d, s
     raise InfeasibleError("no random trajectory fits the limits (every direction is blocked); "
                           "check that the limits leave room around q = 0")
+
+
+def _random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
+    lo, hi = start_scale
+    d, s = _random_direction(problem, rng, problem.max_feasible_scale)
+    return d * s * rng.uniform(lo, hi)
 
 
 def _screened_starts(problem: DesignProblem, crit, rng, start_scale, screen: int, eps: float, stride: int,
@@ -608,7 +607,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
                     break
             active.add_near(v[:problem.n_z], 0.02)
         active.add_near(v[:problem.n_z], 0.05)
-    # within the limits at every instant, not only on the fine grid (a margin of order 1e-6)
+    # within the limits at every instant, not only on the fine grid (a margin of 1e-7 to 1e-5)
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
             "active_rows": int(sum(len(r) for r in active.rows))}
