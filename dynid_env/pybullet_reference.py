@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .bullet_urdf import load_urdf
+
 
 def inverse_dynamics_gravity(p, body: int, gravity, cid: int) -> np.ndarray:
     """The gravity to give PyBullet so that ``calculateInverseDynamics`` sees the true one.
@@ -36,7 +38,8 @@ def pybullet_inverse_dynamics(model, q, dq, ddq, *, client: int | None = None) -
     own = client is None
     cid = p.connect(p.DIRECT) if own else client
     try:
-        body = p.loadURDF(model.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        body = load_urdf(p.loadURDF, model.urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                         physicsClientId=cid)
         p.setGravity(*inverse_dynamics_gravity(p, body, model.gravity, cid), physicsClientId=cid)
         movable = [i for i in range(p.getNumJoints(body, physicsClientId=cid))
                    if p.getJointInfo(body, i, physicsClientId=cid)[2] != p.JOINT_FIXED]

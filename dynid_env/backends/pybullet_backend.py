@@ -82,6 +82,7 @@ import numpy as np
 
 from plugins.backend import Backend, BackendState, Status
 
+from ..bullet_urdf import load_urdf
 from ..errors import BackendError, InputError, ShapeError
 from ..input_checks import reject_unknown
 
@@ -216,11 +217,11 @@ class PyBulletBackend(Backend):
         self._client = PrivateBulletClient(p.GUI if self.gui else p.DIRECT)
         self._cid = cid = self._client.client_id
         try:
-            self._body = self._client.loadURDF(model.urdf_path, useFixedBase=True,
-                                               flags=p.URDF_USE_INERTIA_FROM_FILE)
-        except p.error as exc:
+            self._body = load_urdf(self._client.loadURDF, model.urdf_path, useFixedBase=True,
+                                   flags=p.URDF_USE_INERTIA_FROM_FILE)
+        except BackendError:
             self.close()
-            raise BackendError(f"PyBullet could not load {model.urdf_path!r}: {exc}") from exc
+            raise
         self._setup_joints(p)
         g = np.asarray(getattr(model, "gravity", (0.0, 0.0, -9.81)), dtype=float)
         self._client.setGravity(*g.tolist())

@@ -28,6 +28,7 @@ class ArmViewer:
     def __init__(self, urdf_path, joint_names, width: int = 320, height: int = 240) -> None:
         import pybullet as p
         from ..bullet_client import PrivateBulletClient
+        from ..bullet_urdf import load_urdf
 
         if urdf_path is None:
             raise InputError("rendering needs a robot model with a URDF (this backend has none)")
@@ -36,7 +37,7 @@ class ArmViewer:
         self._p = p
         self.width, self.height = int(width), int(height)
         self._client = PrivateBulletClient(p.DIRECT)
-        self._body = self._client.loadURDF(urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
+        self._body = load_urdf(self._client.loadURDF, urdf_path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
         by_name = {self._client.getJointInfo(self._body, j)[1].decode(): j
                    for j in range(self._client.getNumJoints(self._body))}
         self._idx = [by_name[name] for name in joint_names]
