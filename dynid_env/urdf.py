@@ -28,6 +28,7 @@ import numpy as np
 from .errors import ModelError, UnsupportedJointError, UrdfError
 
 SUPPORTED_MOVABLE = ("revolute", "continuous", "prismatic")
+XACRO_NS = "{http://www.ros.org/wiki/xacro}"  # ElementTree's spelling of xacro:-prefixed tags
 
 
 class MasslessLinkWarning(UserWarning):
@@ -223,6 +224,9 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
     if root.tag != "robot":
         raise UrdfError(f"{path}: expected a <robot> root element, got <{root.tag}>")
     fname = os.path.basename(path)
+    if any(el.tag.startswith(XACRO_NS) for el in root.iter()):
+        raise UrdfError(f"{fname} is a xacro file (it has xacro: elements); expand it into a plain URDF first, "
+                        f"with ROS's xacro tool: `xacro {fname} > {fname.split('.')[0]}.urdf`")
 
     links: dict[str, object] = {}
     for link in root.findall("link"):

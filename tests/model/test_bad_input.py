@@ -133,3 +133,11 @@ def test_optional_rotor_inertia_and_offset_columns():
     theta[12], theta[13] = 0.4, 1.0
     M = model.mass_matrix(q, theta)
     np.testing.assert_allclose(M - base.mass_matrix(q), np.broadcast_to(np.diag([0.4, 0.0]), M.shape), atol=1e-12)
+
+
+def test_a_xacro_file_is_recognised_and_the_fix_named(tmp_path):
+    path = tmp_path / "arm.urdf.xacro"
+    path.write_text('<robot name="arm" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+                    '<xacro:property name="l" value="0.3"/>' + _link("base") + "</robot>")
+    with pytest.raises(UrdfError, match=r"arm.urdf.xacro is a xacro file .* `xacro arm.urdf.xacro > arm.urdf`"):
+        load_robot(path)
