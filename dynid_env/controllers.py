@@ -34,7 +34,7 @@ import numpy as np
 
 from .errors import InputError, ShapeError
 
-__all__ = ["Controller", "ComputedTorque", "PID"]
+__all__ = ["Controller", "ComputedTorque", "PID", "smooth_coulomb"]
 
 
 def _gains(value, n: int, name: str) -> np.ndarray:
@@ -48,10 +48,40 @@ def _gains(value, n: int, name: str) -> np.ndarray:
     return arr
 
 
+def smooth_coulomb(model, theta, dq, tau, eps) -> np.ndarray:
+    r"""``tau`` (the model's inverse dynamics at velocities ``dq``, exact :math:`F_c\operatorname{sgn}`)
+    with the Coulomb term replaced by :math:`F_c	anh(\dot q/arepsilon)` per joint.
+
+    A simulated arm's friction is smooth near zero velocity (the PyBullet
+    backend's ``tanh`` with ``coulomb_eps_per_joint``).  A feedforward with the
+    exact sign would push the full :math:`F_c` on a joint that is at rest or
+    crossing zero velocity, where the simulated friction is near zero: on a
+    light wrist link that is a kick of thousands of rad/s².  ``eps`` None, or
+    a model without Coulomb columns, leaves ``tau`` as it is.
+    """
+    if eps is None or not hasattr(model, "_col") or "FC" not in getattr(model, "per_joint_names", ()):
+        return tau
+    theta = model.theta if theta is None else np.asarray(theta, dtype=float)
+    fc = theta[model._col("FC")]
+    eps = np.broadcast_to(np.asarray(eps, dtype=float), (model.n_dof,))
+    return tau + fc * (np.tanh(dq / eps) - np.sign(dq))
+
+
 class Controller:
-    """Base class: stores the planned reference and estimates velocity when needed."""
+    """Base class: stores the planned reference and estimates velocity when needed.
+
+    ``coulomb_eps`` (rad/s, per joint) smooths the Coulomb term of a model
+    feedforward as :func:`smooth_coulomb` does; ``"auto"`` (the default) means
+    the backend's own smoothing when :func:`~dynid_env.experiment.run_experiment`
+    drives a simulated arm, the exact sign otherwise (a real arm's friction).
+    """
 
     n_dof: int
+    coulomb_eps = "auto"
+
+    def _coulomb_eps(self):
+        eps = self.coulomb_eps
+        return None if isinstance(eps, str) else eps
 
     def plan(self, t, q_ref, dq_ref, ddq_ref, dt: float) -> None:
         """Take the reference of one period on the control grid; resets the controller's memory.
@@ -123,6 +153,7 @@ class ComputedTorque(Controller):
             parts = [slice(i, min(i + self.chunk, k)) for i in range(0, k, self.chunk)]
             self._tau_ff = np.concatenate([self.model.inverse_dynamics(self.q_ref[s], self.dq_ref[s], self.ddq_ref[s],
                                                                        self.theta) for s in parts])
+            self._tau_ff = smooth_coulomb(self.model, self.theta, self.dq_ref, self._tau_ff, self._coulomb_eps())
             self._M = np.concatenate([self.model.mass_matrix(self.q_ref[s], self.theta) for s in parts])
 
     def __call__(self, k: int, q, dq) -> np.ndarray:
@@ -134,7 +165,8 @@ class ComputedTorque(Controller):
         if self.mode == "reference":
             return self._tau_ff[k] + self._M[k] @ (self.kp * e + self.kd * de)
         v = self.ddq_ref[k] + self.kp * e + self.kd * de
-        return self.model.inverse_dynamics(q, dq, v, self.theta)[0]
+        tau = self.model.inverse_dynamics(q, dq, v, self.theta)[0]
+        return smooth_coulomb(self.model, self.theta, dq, tau, self._coulomb_eps())
 
     def __repr__(self) -> str:
         return f"ComputedTorque(kp={self.kp.tolist()}, kd={self.kd.tolist()}, mode={self.mode!r})"
@@ -174,6 +206,7 @@ class PID(Controller):
             self._tau_ff = np.concatenate([self.feedforward.inverse_dynamics(self.q_ref[i:i + c], self.dq_ref[i:i + c],
                                                                              self.ddq_ref[i:i + c])
                                            for i in range(0, k, c)])
+            self._tau_ff = smooth_coulomb(self.feedforward, None, self.dq_ref, self._tau_ff, self._coulomb_eps())
 
     def __call__(self, k: int, q, dq) -> np.ndarray:
         k = k % self.q_ref.shape[0]

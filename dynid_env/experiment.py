@@ -151,6 +151,8 @@ def run_experiment(target, trajectory, *, periods: int = 1, controller=None, log
         if model is None:
             raise InputError("no controller given and the backend has no model for the default ComputedTorque")
         controller = ComputedTorque(model)
+    if isinstance(getattr(controller, "coulomb_eps", None), str):  # "auto": the simulated arm's smoothing
+        controller.coulomb_eps = getattr(getattr(backend, "unwrapped", backend), "coulomb_eps_per_joint", None)
     controller.plan(t_grid, q_ref, dq_ref, ddq_ref, dt)
 
     n_log = periods * k_per // decim

@@ -412,7 +412,7 @@ class SafetySupervisor(Backend):
                 "disable_on_stop")
     # read-only facts the runner and the environment look up on a backend (metadata, spaces)
     _DELEGATED = frozenset({"torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
-                            "coulomb_eps", "velocity_source", "physics_dt", "stats", "address", "robot"})
+                            "coulomb_eps", "coulomb_eps_per_joint", "velocity_source", "physics_dt", "stats", "address", "robot"})
 
     def __init__(self, backend: Backend, **options) -> None:
         reject_unknown(options, "SafetySupervisor", self._OPTIONS)

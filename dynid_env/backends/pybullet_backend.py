@@ -126,7 +126,9 @@ class PyBulletBackend(Backend):
     gui : bool
         Open PyBullet's GUI instead of DIRECT (only one GUI per process).
     physics_dt, control_dt : float
-        Physics and control periods in s (defaults 1e-3 and 1e-3);
+        Physics and control periods in s (defaults: ``control_dt`` 1e-3; ``physics_dt``
+        ``control_dt / k`` with the fewest sub-steps ``k`` that make it at most 1 ms and
+        keep the explicit viscous-friction update stable, see :meth:`_stable_substeps`);
         ``control_dt`` must be a whole multiple of ``physics_dt``.
     torque_noise_std, torque_bias : float or array of shape (n_dof,)
         Torque-sensor noise standard deviation and constant bias (N*m).
@@ -161,8 +163,11 @@ class PyBulletBackend(Backend):
         self._client = None
         self.model = model = resolve_model(options.get("model"), options.get("urdf"), options.get("tip_link"))
         n = self._n = model.n_dof
-        self._physics_dt = float(options.get("physics_dt", 1e-3))
         self._control_dt = float(options.get("control_dt", 1e-3))
+        # default physics period: 1 ms or the next shorter divisor of control_dt (maybe shortened
+        # further for stability, _stable_substeps)
+        default_dt = self._control_dt / max(1, math.ceil(self._control_dt / 1e-3 - 1e-9)) if self._control_dt > 0 else 1e-3
+        self._physics_dt = float(options.get("physics_dt", default_dt))
         if not (self._physics_dt > 0 and self._control_dt > 0):
             raise InputError(f"physics_dt and control_dt must be > 0, got {self._physics_dt}, {self._control_dt}")
         ratio = self._control_dt / self._physics_dt
@@ -196,6 +201,7 @@ class PyBulletBackend(Backend):
         self._vmax = np.asarray(model.limits.velocity, dtype=float)
         self._fv = np.asarray(model.friction_viscous, dtype=float).copy()
         self._fc = np.asarray(model.friction_coulomb, dtype=float).copy()
+        self._stable_substeps(user_dt="physics_dt" in options)
         self.coulomb_eps_per_joint = self._stable_eps(self.coulomb_eps)
         self._seed = options.get("seed")
         self._rng = np.random.default_rng(self._seed)
@@ -243,18 +249,51 @@ class PyBulletBackend(Backend):
     #: stability limit of ``dq+ = (I - dt M^-1 diag(Fc/eps)) dq``; 1.5 decays in a few steps)
     FRICTION_GAIN_LIMIT = 1.5
 
+    def _sampled_inverse_mass(self):
+        """M(q)^-1 at q = 0 and 63 seeded configurations within the limits (None without a mass matrix)."""
+        if getattr(self, "_m_inv", None) is None:
+            mass_matrix = getattr(self.model, "mass_matrix", None)
+            if mass_matrix is None:
+                return None
+            n = self._n
+            lo = np.where(np.isfinite(self._lower), self._lower, -np.pi)
+            hi = np.where(np.isfinite(self._upper), self._upper, np.pi)
+            q = np.vstack([np.zeros(n), np.random.default_rng(0).uniform(lo, hi, size=(63, n))])
+            self._m_inv = np.linalg.inv(mass_matrix(q))
+        return self._m_inv
+
+    def _stable_substeps(self, *, user_dt: bool) -> None:
+        """Physics sub-steps that keep the explicit viscous-friction update stable.
+
+        The friction torque ``Fv dq`` is applied explicitly: ``dq+ = (I - dt M^-1 Fv) dq`` grows when
+        its largest eigenvalue exceeds 2 -- a light wrist link with a large ``Fv`` (xarm6's link 6:
+        0.11 kg) needs ``dt`` far below 1 ms.  Without a ``physics_dt`` option the physics period is
+        ``control_dt / k`` with the smallest ``k`` keeping the gain within ``FRICTION_GAIN_LIMIT``;
+        an explicit ``physics_dt`` beyond the stability limit is refused with the one that works.
+        """
+        m_inv = self._sampled_inverse_mass()
+        if m_inv is None or not np.any(self._fv > 0):
+            return
+        d = np.sqrt(self._fv)
+        rate = float(np.linalg.eigvalsh(d[:, None] * m_inv * d[None, :])[:, -1].max())  # gain per second of dt
+        if user_dt:
+            if rate * self._physics_dt > 2.0:
+                raise InputError(f"physics_dt={self._physics_dt:g} s is too long for this arm's viscous friction "
+                                 f"(the explicit update diverges); use physics_dt <= "
+                                 f"{self.FRICTION_GAIN_LIMIT / rate:.3g} s, or leave it out to have it chosen")
+            return
+        k = math.ceil(rate * self._control_dt / self.FRICTION_GAIN_LIMIT)
+        if k > self._n_sub:
+            self._physics_dt, self._n_sub = self._control_dt / k, k
+
     def _stable_eps(self, eps: float) -> np.ndarray:
         """Per-joint tanh scale: ``eps``, raised where needed so that the explicit Coulomb update
         near zero velocity decays instead of chattering (see the module docstring)."""
         n = self._n
-        mass_matrix = getattr(self.model, "mass_matrix", None)
         eps_j = np.full(n, eps)
-        if not np.any(self._fc > 0) or mass_matrix is None:
+        m_inv = self._sampled_inverse_mass()
+        if not np.any(self._fc > 0) or m_inv is None:
             return eps_j
-        lo = np.where(np.isfinite(self._lower), self._lower, -np.pi)
-        hi = np.where(np.isfinite(self._upper), self._upper, np.pi)
-        q = np.vstack([np.zeros(n), np.random.default_rng(0).uniform(lo, hi, size=(63, n))])
-        m_inv = np.linalg.inv(mass_matrix(q))
         for _ in range(20):  # raise the offending joints' scale until the gain is within the limit
             d = np.sqrt(self._physics_dt * self._fc / eps_j)
             gain = np.linalg.eigvalsh(d[:, None] * m_inv * d[None, :])[:, -1]

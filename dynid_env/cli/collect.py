@@ -119,8 +119,6 @@ def run(args) -> int:
                        torque_noise_std=parse_noise(args.noise, model.n_dof),
                        torque_bias=bias[0] if len(bias) == 1 else bias, position_noise_std=args.position_noise,
                        encoder_counts=counts)
-        # physics at 1 kHz when the control period is a multiple of 1 ms, else at the control rate
-        options["physics_dt"] = options["control_dt"] / max(1, round(1000.0 / args.control_rate))
     backend = get_backend_class(args.backend)(**options)
     controller = PID(feedforward=model) if args.controller == "pid" else ComputedTorque(model)
 

@@ -106,7 +106,7 @@ def test_bad_options_and_inputs(planar2):
     with pytest.raises(UnknownOptionError, match="did you mean 'torque_noise_std'"):
         PyBulletBackend(model=planar2, torque_noise=0.1)
     with pytest.raises(InputError, match="whole multiple"):
-        PyBulletBackend(model=planar2, control_dt=1.5e-3)
+        PyBulletBackend(model=planar2, control_dt=1.5e-3, physics_dt=1e-3)
     with pytest.raises(ShapeError, match=r"shape \(2,\)"):
         PyBulletBackend(model=planar2, torque_noise_std=[0.1, 0.2, 0.3])
     with pytest.raises(InputError, match="velocity"):
@@ -143,3 +143,28 @@ def test_coulomb_friction_does_not_chatter_at_rest(planar2):
         b.reset(q0, [0.0, 0.05])
         dq = np.array([b.step(hold).truth["dq"] for _ in range(1000)])
     assert (np.diff(np.sign(dq[-500:, 1])) != 0).sum() > 100
+
+
+def test_the_physics_period_divides_the_control_period_and_keeps_friction_stable(planar2):
+    import warnings
+
+    from dynid_env.robots import load_robot
+
+    with PyBulletBackend(model=planar2, control_dt=1.5e-3) as b:  # at most 1 ms, dividing 1.5 ms
+        assert b.physics_dt == pytest.approx(0.75e-3)
+    with PyBulletBackend(model=planar2) as b:
+        assert b.physics_dt == pytest.approx(1e-3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # xarm6's inertia warnings
+        xarm = load_robot("xarm6")
+    # the 0.11 kg wrist with Fv = 0.5: dt * Fv / I is far above 2 at 1 ms; sub-steps make it stable
+    with PyBulletBackend(model=xarm) as b:
+        assert b.physics_dt < 2e-4
+        b.reset(np.zeros(6))
+        hold = xarm.inverse_dynamics(np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6)))[0]
+        hold[5] += 0.05  # a small push on the wrist
+        for _ in range(200):
+            state = b.step(hold)
+        assert np.all(np.abs(state.dq) < 50.0)  # bounded (without sub-steps it reaches 1e2 rad/s in 10 ms)
+    with pytest.raises(InputError, match=r"too long for this arm's viscous friction .*; use physics_dt <="):
+        PyBulletBackend(model=xarm, physics_dt=1e-3)

@@ -84,3 +84,33 @@ def test_state_mode_matches_reference_mode_on_the_reference(planar2):
     b.plan(*ref, 1e-3)
     q, dq = np.array([0.2, 0.4]), np.zeros(2)
     np.testing.assert_allclose(a(0, q, dq), b(0, q, dq), atol=1e-10)
+
+
+def test_coulomb_feedforward_is_smoothed_like_the_simulated_arm(planar2):
+    from dynid_env.backends.pybullet_backend import PyBulletBackend
+    from dynid_env.controllers import smooth_coulomb
+    from dynid_env.experiment import run_experiment
+    from dynid_env.paper_identification import random_trajectory
+
+    # at rest to rounding (a trajectory's start), the exact sign would push the full Coulomb torque
+    q = np.zeros((1, 2))
+    dq = np.array([[1e-17, -1e-17]])
+    exact = planar2.inverse_dynamics(q, dq, q)
+    np.testing.assert_allclose(np.abs(exact[0] - planar2.inverse_dynamics(q, 0 * dq, q)[0]),
+                               planar2.friction_coulomb)
+    smooth = smooth_coulomb(planar2, None, dq, exact, [0.005, 0.008])
+    np.testing.assert_allclose(smooth, planar2.inverse_dynamics(q, 0 * dq, q), atol=1e-12)
+    fast = np.array([[2.0, -3.0]])  # far from zero velocity both agree
+    tau = planar2.inverse_dynamics(q, fast, q)
+    np.testing.assert_allclose(smooth_coulomb(planar2, None, fast, tau, [0.005, 0.008]), tau, atol=1e-12)
+    assert smooth_coulomb(planar2, None, dq, exact, None) is exact  # None: exact sign
+
+    # run_experiment gives an "auto" controller the simulated arm's own smoothing
+    ctrl = ComputedTorque(planar2)
+    assert ctrl.coulomb_eps == "auto"
+    with PyBulletBackend(model=planar2) as backend:
+        run_experiment(backend, random_trajectory(planar2.limits, seed=1, period=2.0), controller=ctrl)
+        np.testing.assert_array_equal(ctrl.coulomb_eps, backend.coulomb_eps_per_joint)
+    fake = ComputedTorque(planar2)
+    run_experiment(FakeBackend(model=planar2), random_trajectory(planar2.limits, seed=1, period=2.0), controller=fake)
+    assert fake.coulomb_eps is None  # no simulated smoothing known: the exact sign, as for a real arm

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
+from dynid_env.controllers import ComputedTorque
 from dynid_env.design import design_trajectory
 from dynid_env.experiment import run_experiment
 from dynid_env.identification import identify, resolve_model
@@ -26,8 +27,13 @@ NOISE = (0.5, 0.05)  # torque-sensor noise std (N*m)
 BACKEND = dict(control_dt=0.004, torque_noise_std=NOISE)
 
 
-def collect(backend, trajectory, robot, seed):
-    return run_experiment(backend, trajectory, periods=3, seed=seed, log_rate=50.0, model=robot)
+def collect(backend, trajectory, robot, seed, coulomb_eps):
+    # The same controller on both paths: left to "auto", the direct run would smooth its Coulomb
+    # feedforward like the simulated arm and the network run (a real arm, as far as it knows) not.
+    controller = ComputedTorque(robot)
+    controller.coulomb_eps = coulomb_eps
+    return run_experiment(backend, trajectory, periods=3, seed=seed, log_rate=50.0, model=robot,
+                          controller=controller)
 
 
 @pytest.mark.slow
@@ -40,11 +46,12 @@ def test_pipeline_through_the_network_matches_the_direct_backend():
     sigma2 = np.square(NOISE)
 
     with PyBulletBackend(model=robot, **BACKEND) as direct:
-        rec_direct = collect(direct, design.trajectory, robot, seed=5)
-        val_direct = collect(direct, design.trajectory, robot, seed=6)
+        eps = direct.coulomb_eps_per_joint
+        rec_direct = collect(direct, design.trajectory, robot, seed=5, coulomb_eps=eps)
+        val_direct = collect(direct, design.trajectory, robot, seed=6, coulomb_eps=eps)
     with RobotServer(model=robot, **BACKEND) as server, NetworkBackend(address=server.address, model=robot) as net:
-        rec_net = collect(net, design.trajectory, robot, seed=5)
-        val_net = collect(net, design.trajectory, robot, seed=6)
+        rec_net = collect(net, design.trajectory, robot, seed=5, coulomb_eps=eps)
+        val_net = collect(net, design.trajectory, robot, seed=6, coulomb_eps=eps)
     assert rec_net.metadata["backend"] == "network" and rec_net.metadata["deterministic"] is False
 
     np.testing.assert_array_equal(rec_net.q, rec_direct.q)
