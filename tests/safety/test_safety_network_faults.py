@@ -150,7 +150,7 @@ def test_time_going_backwards_is_out_of_order():
         return [ctrl.state_reply(msg, t=ctrl.t - 0.05)] if k == 4 else [reply]
 
     with ScriptedController(older) as ctrl:
-        sup = one_joint_supervisor(ctrl)
+        sup = one_joint_supervisor(ctrl, timeout=1.0)  # generous: a slow reply must not pass for the defect
         with bounded(2.0), pytest.raises(SafetyStop) as info:
             for _ in range(10):
                 sup.step([0.1])
@@ -168,7 +168,7 @@ def test_reply_to_an_older_request_is_out_of_order_when_asked_to_raise():
         return [reply]
 
     with ScriptedController(reordered) as ctrl:
-        sup = one_joint_supervisor(ctrl, on_stale="raise")
+        sup = one_joint_supervisor(ctrl, on_stale="raise", timeout=1.0)  # a late reply once timed out here on CI-like load
         with bounded(2.0), pytest.raises(SafetyStop) as info:
             for _ in range(10):
                 sup.step([0.1])
