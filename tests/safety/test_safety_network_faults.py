@@ -139,6 +139,9 @@ def test_server_dying_mid_trajectory(planar2, traj, tmp_path):
 
 def one_joint_supervisor(controller, **net_options):
     net_options.setdefault("timeout", 0.1)
+    # these tests script one defect each: a round trip slowed by a busy machine (the default
+    # stale_after is 50 ms) must not stop the arm first and pass for it
+    net_options.setdefault("stale_after", 1.0)
     net = NetworkBackend(address=controller.address, retries=0, **net_options)
     sup = SafetySupervisor(net, limits=TrajectoryLimits.symmetric(1, 2.0, 5.0, 50.0))
     sup.reset([0.0])
@@ -168,7 +171,7 @@ def test_reply_to_an_older_request_is_out_of_order_when_asked_to_raise():
         return [reply]
 
     with ScriptedController(reordered) as ctrl:
-        sup = one_joint_supervisor(ctrl, on_stale="raise", timeout=1.0)  # a late reply once timed out here on CI-like load
+        sup = one_joint_supervisor(ctrl, on_stale="raise", timeout=1.0)  # generous, as above
         with bounded(2.0), pytest.raises(SafetyStop) as info:
             for _ in range(10):
                 sup.step([0.1])
