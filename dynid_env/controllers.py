@@ -33,16 +33,13 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError, ShapeError
+from .input_checks import per_joint
 
 __all__ = ["Controller", "ComputedTorque", "PID", "smooth_coulomb"]
 
 
 def _gains(value, n: int, name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ShapeError(f"expected gain {name} as a scalar or of shape ({n},), got shape {arr.shape}")
+    arr = per_joint(value, n, f"gain {name}")
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
         raise InputError(f"gain {name} must be finite and >= 0, got {arr.tolist()}")
     return arr

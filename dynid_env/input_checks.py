@@ -78,6 +78,17 @@ def check_states(q, dq, ddq, n_dof: int, *, allow_complex: bool = False):
     return tuple(out)
 
 
+def per_joint(value, n: int, name: str) -> np.ndarray:
+    """A scalar broadcast to every joint, or an array of shape ``(n,)``, as floats; the
+    :class:`ShapeError` names ``name`` and the shape that came."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ShapeError(f"expected {name} as a scalar or of shape ({n},), got shape {arr.shape}")
+    return arr
+
+
 def check_limit_values(limits, positive: Sequence[str]) -> None:
     """Joint limits given as arrays by name (``limits[key]``): raise :class:`InputError` naming the
     first joint where one of ``positive`` is not > 0 (``inf`` = unbounded) or ``lower < upper`` fails."""

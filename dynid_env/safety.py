@@ -81,7 +81,7 @@ from plugins.backend import Backend, BackendState, Status
 
 from .errors import (BackendError, BackendTimeoutError, DynIdError, InputError, ProtocolError, SafetyStop,
                      ShapeError, UnsafeCommandError)
-from .input_checks import as_float_array, check_limit_values, reject_unknown
+from .input_checks import as_float_array, check_limit_values, per_joint, reject_unknown
 
 __all__ = ["SafetySupervisor", "SafetyEvent", "TrajectoryCheck", "check_trajectory", "STOP_REASONS"]
 
@@ -186,11 +186,7 @@ class TrajectoryCheck:
 
 # -- limits ---------------------------------------------------------------------------------------
 def _per_joint(value, n: int, name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ShapeError(f"expected {name} as a scalar or of shape ({n},), got shape {arr.shape}")
+    arr = per_joint(value, n, name)
     if np.any(np.isnan(arr)):
         raise InputError(f"{name} must not be NaN, got {arr.tolist()}")
     return arr

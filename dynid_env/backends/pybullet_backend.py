@@ -84,7 +84,7 @@ from plugins.backend import Backend, BackendState, Status
 
 from ..bullet_urdf import load_urdf
 from ..errors import BackendError, InputError, ShapeError
-from ..input_checks import reject_unknown
+from ..input_checks import per_joint, reject_unknown
 
 _VELOCITY_SOURCES = ("simulator", "encoder", "none")
 # Status flags built once: constructing an IntFlag per step costs about a microsecond.
@@ -92,11 +92,7 @@ _STATUS = {v: Status(v) for v in range(8)}
 
 
 def _per_joint(value, n: int, name: str, *, nonnegative: bool = True) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ShapeError(f"expected {name} as a scalar or of shape ({n},), got shape {arr.shape}")
+    arr = per_joint(value, n, name)
     if not np.all(np.isfinite(arr)) or (nonnegative and np.any(arr < 0)):
         raise InputError(f"{name} must be finite{' and >= 0' if nonnegative else ''}, got {arr.tolist()}")
     return arr
