@@ -12,7 +12,7 @@ $(PY):
 	$(PY) -m pip install --quiet --upgrade pip
 
 # setup.py and the C source: the optional compiled regressor kernel is rebuilt when they change
-$(STAMP): $(PY) pyproject.toml setup.py dynid_env/_regressor_kernel.c dynid_env/_regressor_kernel_body.h
+$(STAMP): $(PY) pyproject.toml setup.py dynid_env/model/_regressor_kernel.c dynid_env/model/_regressor_kernel_body.h
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
@@ -26,4 +26,4 @@ bench: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/regressor_speed.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info dynid_env/*.so
+	rm -rf $(VENV) build *.egg-info dynid_env/model/*.so

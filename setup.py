@@ -11,9 +11,9 @@ from setuptools import Extension, setup
 setup(
     ext_modules=[
         Extension(
-            "dynid_env._regressor_kernel",
-            sources=["dynid_env/_regressor_kernel.c"],
-            depends=["dynid_env/_regressor_kernel_body.h"],
+            "dynid_env.model._regressor_kernel",
+            sources=["dynid_env/model/_regressor_kernel.c"],
+            depends=["dynid_env/model/_regressor_kernel_body.h"],
             optional=True,
             py_limited_api=True,
         )

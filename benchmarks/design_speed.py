@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from dynid_env.design import design_trajectory  # noqa: E402
-from dynid_env.paper_model import Planar2PaperModel  # noqa: E402
-from dynid_env.trajectory import TrajectoryLimits  # noqa: E402
+from dynid_env.design.optimizer import design_trajectory  # noqa: E402
+from dynid_env.model.planar2_paper import Planar2PaperModel  # noqa: E402
+from dynid_env.trajectory.fourier import TrajectoryLimits  # noqa: E402
 
 SIGMA = [5.0832, 0.0499]
 
@@ -44,8 +44,8 @@ def time_starts(model, criterion, options, starts, limits):
 
 
 def evaluations_per_second(model, limits, seconds=1.0):
-    from criteria import BUILTIN_CRITERIA
-    from dynid_env.design_problem import DesignProblem
+    from dynid_env.criteria import BUILTIN_CRITERIA
+    from dynid_env.design.problem import DesignProblem
 
     prob = DesignProblem(model, limits, Sigma=SIGMA)
     z = np.random.default_rng(0).normal(size=prob.n_z) * 0.3
@@ -83,8 +83,8 @@ def main(argv=None) -> int:
     for name, rate in evaluations_per_second(model, limits).items():
         print(f"  {name:16s} {rate:10.0f} /s")
     if args.kuka:
-        from dynid_env.base_parameters import compute_base_parameters
-        from dynid_env.robots import load_robot
+        from dynid_env.model.base_parameters import compute_base_parameters
+        from dynid_env.model.robots import load_robot
 
         robot = load_robot("kuka_iiwa")
         base = compute_base_parameters(robot, seed=0)

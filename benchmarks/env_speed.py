@@ -27,9 +27,9 @@ import numpy as np
 
 def raw_loop_rate(n_steps: int) -> float:
     import pybullet as p
-    from dynid_env.bullet_client import PrivateBulletClient
+    from dynid_env.backends.bullet.client import PrivateBulletClient
 
-    from dynid_env.robots import builtin_urdf_path
+    from dynid_env.model.robots import builtin_urdf_path
 
     client = PrivateBulletClient(p.DIRECT)
     cid = client._client

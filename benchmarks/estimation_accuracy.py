@@ -29,11 +29,11 @@ def main(argv=None) -> int:
     ap.add_argument("--no-pybullet", action="store_true")
     args = ap.parse_args(argv)
 
-    from dynid_env.design import design_trajectory
-    from dynid_env.identification import identify, resolve_model
-    from dynid_env.robots import load_robot
-    from plugins import PluginHost
-    from plugins.estimator import IdentificationData
+    from dynid_env.design.optimizer import design_trajectory
+    from dynid_env.identification.identify import identify, resolve_model
+    from dynid_env.model.robots import load_robot
+    from dynid_env.plugins import PluginHost
+    from dynid_env.plugins.estimator import IdentificationData
 
     sigma2 = np.array([5.0832, 0.0499])
     pm = resolve_model("planar2", "paper")
@@ -72,9 +72,9 @@ def main(argv=None) -> int:
 
     if args.no_pybullet:
         return 0
-    from dynid_env.model_validation import validate_model
-    from dynid_env.paper_identification import random_trajectory, simulate_recording
-    from dynid_env.processing import ProcessingSettings
+    from dynid_env.validation.torque_validation import validate_model
+    from dynid_env.paper.identification_study import random_trajectory, simulate_recording
+    from dynid_env.processing.pipeline import ProcessingSettings
 
     settings = ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=5.0, filter_order=2, derivative="reference")
     t0 = time.perf_counter()

@@ -17,11 +17,11 @@ import warnings
 import numpy as np
 import pybullet as p
 
-from dynid_env import compiled_regressor
-from dynid_env.base_parameters import random_states
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.regressor import small_batch_regressor, standard_regressor
-from dynid_env.robots import load_robot
+from dynid_env.model import compiled_regressor
+from dynid_env.model.base_parameters import random_states
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.model.regressor import small_batch_regressor, standard_regressor
+from dynid_env.model.robots import load_robot
 
 M = 2000
 

@@ -13,17 +13,17 @@ name               alias   value
 ``cond_dopt``      F4      min cond(W) s.t. F2 <= omega2                (the paper)
 =================  ======  ==============================================================
 
-They are registered via the entry point ``criteria = "criteria._plugin"``.
+They are registered via the entry point ``criteria = "dynid_env.criteria._plugin"``.
 """
 
-from .armstrong import Armstrong
-from .condition import Condition
-from .cond_dopt import CondDOptimality
-from .d_optimality import DOptimality
-from .gautier_khalil import GautierKhalil
-from .goal_attainment import GoalAttainment
-from .hadamard import Hadamard
-from .presse_gautier import PresseGautier
+from dynid_env.criteria.armstrong import Armstrong
+from dynid_env.criteria.condition import Condition
+from dynid_env.criteria.cond_dopt import CondDOptimality
+from dynid_env.criteria.d_optimality import DOptimality
+from dynid_env.criteria.gautier_khalil import GautierKhalil
+from dynid_env.criteria.goal_attainment import GoalAttainment
+from dynid_env.criteria.hadamard import Hadamard
+from dynid_env.criteria.presse_gautier import PresseGautier
 
 #: Table 1 order of the paper, then F4.
 BUILTIN_CRITERIA = (Armstrong, Condition, GautierKhalil, PresseGautier, DOptimality, Hadamard,

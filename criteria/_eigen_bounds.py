@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.criterion import RankOneRows
+from dynid_env.plugins.criterion import RankOneRows
 
 
 def eigh_gram(W: np.ndarray):

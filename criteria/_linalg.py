@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.errors import InputError, NonFiniteError, ShapeError
+from dynid_env.errors import InputError, NonFiniteError, ShapeError
 
 #: below this ratio sigma_min/sigma_max a matrix counts as rank deficient (value +inf)
 RANK_TOL = 1e-14
@@ -108,7 +108,10 @@ def neg_logdet_and_grad(W: np.ndarray, Sigma, want_grad: bool):
     val = -2.0 * float(np.sum(np.log(d)))
     if not want_grad:
         return val, None
-    Ainv = np.linalg.inv(A)
+    # the rank was checked above; invert through the Cholesky factor already at hand
+    import scipy.linalg
+
+    Ainv = scipy.linalg.cho_solve((L, True), np.eye(A.shape[0]))
     return val, -2.0 * SiW @ Ainv
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from plugins.criterion import Criterion, check_option
+from dynid_env.plugins.criterion import Criterion, check_option
 
 
 class WeightedCondition(Criterion):

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from plugins.criterion import Criterion
+from dynid_env.plugins.criterion import Criterion
 
-from ._linalg import as_w, lambda_min_and_grad
+from dynid_env.criteria._linalg import as_w, lambda_min_and_grad
 
 
 class Armstrong(Criterion):

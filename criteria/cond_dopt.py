@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from plugins.criterion import Criterion, Formulation, check_option
+from dynid_env.plugins.criterion import Criterion, Formulation, check_option
 
-from ._linalg import as_w, cond_and_grad, neg_logdet_and_grad
-from .condition import CondEpigraph
+from dynid_env.criteria._linalg import as_w, cond_and_grad, neg_logdet_and_grad
+from dynid_env.criteria.condition import CondEpigraph
 
 
 class CondDOptimality(Criterion):
@@ -57,7 +57,7 @@ class CondDOptimality(Criterion):
 
 
 class _EmbeddedFormulation(CondEpigraph):
-    """Epigraph of cond (see :class:`~criteria.condition.CondEpigraph`) plus ``omega2 - F2(W) >= 0`` (last row)."""
+    """Epigraph of cond (see :class:`~dynid_env.criteria.condition.CondEpigraph`) plus ``omega2 - F2(W) >= 0`` (last row)."""
 
     def constraints(self, W, aux):
         f2 = neg_logdet_and_grad(W, self.Sigma, False)[0]

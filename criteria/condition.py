@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.criterion import Criterion, Formulation
+from dynid_env.plugins.criterion import Criterion, Formulation
 
-from . import _eigen_bounds as eb
-from ._linalg import as_w, cond_and_grad
+from dynid_env.criteria import _eigen_bounds as eb
+from dynid_env.criteria._linalg import as_w, cond_and_grad
 
 
 class Condition(Criterion):
@@ -35,7 +35,7 @@ class Condition(Criterion):
 
 
 class CondEpigraph(Formulation):
-    """``min (alpha - beta)/2`` s.t. ``beta <= log lambda_i(W^T W) <= alpha`` (see :mod:`criteria._eigen_bounds`).
+    """``min (alpha - beta)/2`` s.t. ``beta <= log lambda_i(W^T W) <= alpha`` (see :mod:`dynid_env.criteria._eigen_bounds`).
 
     Subclasses append further constraints after the ``2 N_b`` eigenvalue bounds.
     """

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ._linalg import as_w, column_norm_ratio_and_grad, cond_and_grad
-from ._weighted import WeightedCondition
+from dynid_env.criteria._linalg import as_w, column_norm_ratio_and_grad, cond_and_grad
+from dynid_env.criteria._weighted import WeightedCondition
 
 
 class GautierKhalil(WeightedCondition):

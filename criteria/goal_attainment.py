@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 
-from plugins.criterion import Criterion, Formulation, check_option
+from dynid_env.plugins.criterion import Criterion, Formulation, check_option
 
-from plugins.criterion import RankOneRows
+from dynid_env.plugins.criterion import RankOneRows
 
-from ._linalg import as_w, cond_and_grad, neg_logdet_and_grad
-from .condition import CondEpigraph
+from dynid_env.criteria._linalg import as_w, cond_and_grad, neg_logdet_and_grad
+from dynid_env.criteria.condition import CondEpigraph
 
 
 class GoalAttainment(Criterion):
@@ -33,7 +33,7 @@ class GoalAttainment(Criterion):
     relative attainment of ``fgoalattain``), which must be > 0.
     :meth:`formulation` adds gamma as an auxiliary variable and the two goal
     constraints; the cond goal is posed smoothly through the eigenvalue
-    epigraph of :class:`~criteria.condition.CondEpigraph`:
+    epigraph of :class:`~dynid_env.criteria.condition.CondEpigraph`:
     ``beta <= log lambda_i(W^T W) <= alpha`` and
     ``2 log(F1* + w1 gamma) >= alpha - beta`` (so ``cond <= F1* + w1 gamma``).
     """

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.criterion import Criterion
+from dynid_env.plugins.criterion import Criterion
 
-from ._linalg import as_w, neg_logdet_and_grad
+from dynid_env.criteria._linalg import as_w, neg_logdet_and_grad
 
 
 class Hadamard(Criterion):

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import InputError, NonFiniteError, ShapeError, UnknownOptionError
+from dynid_env.errors import InputError, NonFiniteError, ShapeError, UnknownOptionError
 
 
 def as_float_array(x, name: str, *, ndim: int | None = None, shape: Sequence[int | None] | None = None,

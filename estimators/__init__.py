@@ -1,4 +1,4 @@
-"""Built-in parameter estimators, one module each (registered via :mod:`estimators._plugin`).
+"""Built-in parameter estimators, one module each (registered via :mod:`dynid_env.estimators._plugin`).
 
 ========  ==============================================  =========================================
 name      class                                           idea

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from plugins.hookspecs import hookimpl
+from dynid_env.plugins.hookspecs import hookimpl
 
 
 @hookimpl
 def dynid_add_estimators() -> list:
     """Return the built-in estimator classes: ols, wls, cwls, rls, ekf."""
-    from .constrained_wls import ConstrainedWLS
-    from .extended_kalman_filter import ExtendedKalmanFilter
-    from .ordinary_least_squares import OrdinaryLeastSquares
-    from .recursive_least_squares import RecursiveLeastSquares
-    from .weighted_least_squares import WeightedLeastSquares
+    from dynid_env.estimators.constrained_wls import ConstrainedWLS
+    from dynid_env.estimators.extended_kalman_filter import ExtendedKalmanFilter
+    from dynid_env.estimators.ordinary_least_squares import OrdinaryLeastSquares
+    from dynid_env.estimators.recursive_least_squares import RecursiveLeastSquares
+    from dynid_env.estimators.weighted_least_squares import WeightedLeastSquares
 
     return [OrdinaryLeastSquares, WeightedLeastSquares, ConstrainedWLS, RecursiveLeastSquares, ExtendedKalmanFilter]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from plugins.errors import InputError, RankDeficientError
+from dynid_env.errors import InputError, RankDeficientError
 
 #: Singular values below ``RANK_RTOL * s_max`` count as zero.
 RANK_RTOL = 1e-10
@@ -77,7 +77,7 @@ def check_rank(Wn: np.ndarray, names, where: str):
         raise RankDeficientError(
             f"{where}: the observation matrix has rank {int((~null).sum())} < {Wn.shape[1]} parameters; "
             f"unidentifiable direction(s): {'; '.join(parts)}. Use base parameters "
-            "(dynid_env.base_parameters) or a richer excitation trajectory"
+            "(dynid_env.model.base_parameters) or a richer excitation trajectory"
         )
     return U, s_eq, Vt_eq, norms
 

@@ -30,10 +30,10 @@ import sys
 
 import numpy as np
 
-from plugins.errors import ConvergenceError, InfeasibleError, InputError, ShapeError
-from plugins.estimator import Estimator
+from dynid_env.errors import ConvergenceError, InfeasibleError, InputError, ShapeError
+from dynid_env.plugins.estimator import Estimator
 
-from ._weighted_lstsq import check_enough_rows, check_rank, solve_svd, whiten
+from dynid_env.estimators._weighted_lstsq import check_enough_rows, check_rank, solve_svd, whiten
 
 _FRICTION = re.compile(r"^(F[VC]|f[vc]|F[vc])_?\d*$")
 _MASS = re.compile(r"^[Mm]_?\d+$")

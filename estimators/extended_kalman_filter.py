@@ -85,10 +85,10 @@ import time
 
 import numpy as np
 
-from plugins.errors import ConvergenceError, InputError
-from plugins.estimator import Estimator
+from dynid_env.errors import ConvergenceError, InputError
+from dynid_env.plugins.estimator import Estimator
 
-from ._weighted_lstsq import weighted_lstsq
+from dynid_env.estimators._weighted_lstsq import weighted_lstsq
 
 
 class ExtendedKalmanFilter(Estimator):

@@ -14,9 +14,9 @@ which is never smaller than the WLS covariance :math:`(W^T\Sigma^{-1}W)^{-1}`
 
 from __future__ import annotations
 
-from plugins.estimator import Estimator
+from dynid_env.plugins.estimator import Estimator
 
-from ._weighted_lstsq import weighted_lstsq
+from dynid_env.estimators._weighted_lstsq import weighted_lstsq
 
 
 class OrdinaryLeastSquares(Estimator):

@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.errors import InputError, ShapeError
-from plugins.estimator import Estimator
+from dynid_env.errors import InputError, ShapeError
+from dynid_env.plugins.estimator import Estimator
 
 
 class RecursiveLeastSquares(Estimator):

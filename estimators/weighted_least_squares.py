@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.errors import InputError
-from plugins.estimator import Estimator, per_joint_variance
+from dynid_env.errors import InputError
+from dynid_env.plugins.estimator import Estimator, per_joint_variance
 
-from ._weighted_lstsq import weighted_lstsq
+from dynid_env.estimators._weighted_lstsq import weighted_lstsq
 
 
 class WeightedLeastSquares(Estimator):

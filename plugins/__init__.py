@@ -1,11 +1,11 @@
 """Plugin host of dynid-env: hook specifications, discovery and registries.
 
 Criteria, estimators and backends -- built-in or third-party -- are
-contributed through pluggy hooks (:mod:`plugins.hookspecs`) by modules named
+contributed through pluggy hooks (:mod:`dynid_env.plugins.hookspecs`) by modules named
 in the entry-point group ``dynid``.  A :class:`PluginHost` loads that group on
 first use, never on ``import``::
 
-    from plugins import get_host
+    from dynid_env.plugins import get_host
     host = get_host()
     Cond = host.criteria.get("cond")
     host.criteria.info("cond").dist      # "dynid-env"
@@ -14,15 +14,15 @@ Importing this package needs only the standard library and pluggy.  See
 ``docs/plugins.md``.
 """
 
-from .errors import (
+from dynid_env.errors import (
     DuplicatePluginError,
     DynIdError,
     PluginError,
     PluginLoadError,
     UnknownPluginError,
 )
-from .hookspecs import ENTRY_POINT_GROUP, PROJECT_NAME, hookimpl, hookspec
-from .registry import (
+from dynid_env.plugins.hookspecs import ENTRY_POINT_GROUP, PROJECT_NAME, hookimpl, hookspec
+from dynid_env.plugins.registry import (
     BUILTIN_DIST,
     DISABLE_AUTOLOAD_ENV,
     PluginFailure,

@@ -23,7 +23,7 @@ Timing contract (read this before pairing torques with states)
   state ``k + 1``.  It therefore belongs to the state the step *started* from,
   and identification pairs ``(q_k, dq_k, ddq_k)`` with the ``tau_measured``
   returned by ``step(tau_k)`` (this is what
-  :func:`dynid_env.experiment.run_experiment` records).
+  :func:`dynid_env.experiment.runner.run_experiment` records).
 
 ``reset`` returns ``tau_measured`` of zeros: no torque has been applied yet.
 
@@ -162,7 +162,7 @@ class Backend(abc.ABC):
 
         Torques beyond the effort limits are saturated (and flagged with
         :attr:`Status.TORQUE_SATURATED`); a non-finite torque raises
-        :class:`~plugins.errors.InputError`.  Returns the state one
+        :class:`~dynid_env.errors.InputError`.  Returns the state one
         :attr:`control_dt` later, see the module's timing contract.
         """
 

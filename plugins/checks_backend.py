@@ -3,7 +3,7 @@
 Like scikit-learn's ``check_estimator`` or Gymnasium's ``check_env``, this is
 public so that a third-party backend can run it in its own test suite::
 
-    from plugins.checks_backend import check_backend
+    from dynid_env.plugins.checks_backend import check_backend
     check_backend(lambda: MyBackend(model=None))
 
 ``factory`` is a zero-argument callable returning a *fresh* backend; it is
@@ -16,14 +16,14 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from .backend import Backend, BackendState, Status
-from .errors import DynIdError, InputError
+from dynid_env.plugins.backend import Backend, BackendState, Status
+from dynid_env.errors import DynIdError, InputError
 
 __all__ = ["check_backend", "BackendCheckError"]
 
 
 class BackendCheckError(AssertionError):
-    """A backend violates the :class:`plugins.backend.Backend` contract (message says how)."""
+    """A backend violates the :class:`dynid_env.plugins.backend.Backend` contract (message says how)."""
 
 
 def _fail(backend, msg: str) -> None:
@@ -78,8 +78,8 @@ def check_backend(backend_factory: Callable[[], Backend], *, n_steps: int = 5) -
     ``reset`` returns a :class:`BackendState` at ``t = 0`` with finite vectors
     of length ``n_dof`` and zero ``tau_measured``; each ``step`` advances ``t``
     by ``control_dt``; a NaN torque and a torque of the wrong length raise
-    :class:`~plugins.errors.InputError`; ``step`` before ``reset`` raises a
-    :class:`~plugins.errors.DynIdError`; a backend claiming
+    :class:`~dynid_env.errors.InputError`; ``step`` before ``reset`` raises a
+    :class:`~dynid_env.errors.DynIdError`; a backend claiming
     ``deterministic`` reproduces the same states from the same seed on a second
     instance; ``close`` is idempotent and works as a context manager.
 
@@ -91,7 +91,7 @@ def check_backend(backend_factory: Callable[[], Backend], *, n_steps: int = 5) -
     backend = backend_factory()
     try:
         if not isinstance(backend, Backend):
-            _fail(backend, "must subclass plugins.backend.Backend")
+            _fail(backend, "must subclass dynid_env.plugins.backend.Backend")
         if not isinstance(type(backend).name, str) or not type(backend).name:
             _fail(backend, "class attribute `name` must be a non-empty string")
         n = backend.n_dof

@@ -1,17 +1,17 @@
 """Conformance checks every excitation-design criterion must pass.
 
->>> from plugins.checks_criterion import check_criterion
->>> from criteria import Condition
+>>> from dynid_env.plugins.checks_criterion import check_criterion
+>>> from dynid_env.criteria import Condition
 >>> check_criterion(Condition)          # raises CriterionCheckError on the first failure
 
 The checks use small seeded random matrices (no robot):
 
 * ``name`` is a non-empty string; constructing with an unknown keyword raises
-  :class:`~plugins.errors.UnknownOptionError` (a ``TypeError``);
+  :class:`~dynid_env.errors.UnknownOptionError` (a ``TypeError``);
 * a well-posed ``W`` (full column rank) gives a finite Python float;
 * the value is invariant to the order of the rows (``Sigma`` permuted alike);
 * lower is better: making two columns nearly collinear does not lower the value;
-* a rank-deficient ``W`` gives ``+inf`` or raises a :class:`~plugins.errors.DynIdError`, never NaN;
+* a rank-deficient ``W`` gives ``+inf`` or raises a :class:`~dynid_env.errors.DynIdError`, never NaN;
 * a declared gradient (``gradient`` not returning ``None``) has ``W``'s shape and
   matches central finite differences along random directions;
 * ``formulation()`` returns an object whose objective and constraints are
@@ -23,7 +23,7 @@ Imports only the standard library at import time (numpy inside the function).
 
 from __future__ import annotations
 
-from .errors import DynIdError, UnknownOptionError
+from dynid_env.errors import DynIdError, UnknownOptionError
 
 __all__ = ["check_criterion", "CriterionCheckError"]
 
@@ -130,7 +130,7 @@ def check_criterion(criterion, *, seed: int = 0, rows: int = 120, n_params: int 
         _check_aux(fail, "formulation objective", lambda a: np.array([form.objective(W, a)]),
                    np.asarray(ga, dtype=float)[None], aux, rng, rtol)
     if c.size:
-        from .criterion import RankOneRows
+        from dynid_env.plugins.criterion import RankOneRows
 
         JW, Ja = form.constraints_jacobian(W, aux)
         blocks = JW if isinstance(JW, (list, tuple)) else [JW]

@@ -6,21 +6,21 @@ pendulum with viscous and Coulomb friction, whose model lives here so the
 checker needs nothing from :mod:`dynid_env`) and verifies that
 
 * the constructor takes keyword-only hyperparameters and rejects unknown ones;
-* using the estimator before ``fit`` raises :class:`~plugins.errors.NotFittedError`;
+* using the estimator before ``fit`` raises :class:`~dynid_env.errors.NotFittedError`;
 * ``fit`` returns the estimator itself;
 * the learned attributes have the documented shapes;
 * the parameters are recovered on noise-free data to ``cls.recovery_rtol``;
-* ``fit`` rejects something that is not :class:`~plugins.estimator.IdentificationData`.
+* ``fit`` rejects something that is not :class:`~dynid_env.plugins.estimator.IdentificationData`.
 
 On the first violation it raises :class:`CheckFailure` (both a
-:class:`~plugins.errors.DynIdError` and an :class:`AssertionError`) naming the
+:class:`~dynid_env.errors.DynIdError` and an :class:`AssertionError`) naming the
 failed check, so test suites can run it over every discovered plugin.
 """
 
 from __future__ import annotations
 
-from .errors import DynIdError, InputError, NotFittedError, UnknownOptionError
-from .estimator import Estimator, IdentificationData
+from dynid_env.errors import DynIdError, InputError, NotFittedError, UnknownOptionError
+from dynid_env.plugins.estimator import Estimator, IdentificationData
 
 __all__ = ["check_estimator", "CheckFailure", "PendulumModel", "pendulum_problem"]
 
@@ -87,7 +87,7 @@ def check_estimator(cls) -> None:
     import numpy as np
 
     if not (isinstance(cls, type) and issubclass(cls, Estimator)):
-        _fail(cls, "subclass", "must subclass plugins.estimator.Estimator")
+        _fail(cls, "subclass", "must subclass dynid_env.plugins.estimator.Estimator")
     if not isinstance(cls.name, str) or not cls.name:
         _fail(cls, "name", f"class attribute name must be a non-empty str, got {cls.name!r}")
     sig = inspect.signature(cls.__init__)

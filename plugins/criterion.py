@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from .errors import InputError, UnknownOptionError
+from dynid_env.errors import InputError, UnknownOptionError
 
 __all__ = ["Criterion", "Formulation", "RankOneRows", "check_option"]
 
@@ -38,7 +38,7 @@ class Criterion:
     defaults : dict
         Keyword-only hyperparameters and their default values.  ``__init__``
         accepts exactly these keys; an unknown key raises
-        :class:`~plugins.errors.UnknownOptionError` naming the close match.
+        :class:`~dynid_env.errors.UnknownOptionError` naming the close match.
     needs_sigma : bool
         ``True`` when the value depends on ``Sigma`` (statistical criteria).
         When ``Sigma`` is ``None`` such criteria use the identity.
@@ -48,7 +48,7 @@ class Criterion:
     * ``evaluate(W, Sigma=...)`` returns a Python float, lower is better.
     * It never returns NaN: a rank-deficient ``W`` (``sigma_min <= 1e-14 sigma_max``
       or a non-positive-definite information matrix) gives ``+inf``; bad input
-      (wrong shape, NaN in ``W``) raises :class:`~plugins.errors.InputError`.
+      (wrong shape, NaN in ``W``) raises :class:`~dynid_env.errors.InputError`.
     * ``gradient`` returns ``dF/dW`` with ``W``'s shape, or ``None`` when no
       analytic gradient exists (the optimizer then uses finite differences).
     """

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from .errors import InputError, NonFiniteError, NotFittedError, ShapeError, UnknownOptionError
+from dynid_env.errors import InputError, NonFiniteError, NotFittedError, ShapeError, UnknownOptionError
 
 __all__ = ["Estimator", "IdentificationData"]
 

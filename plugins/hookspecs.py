@@ -25,7 +25,7 @@ def dynid_add_criteria() -> list:
     """Return excitation-design criterion classes to register.
 
     Each class has a unique string attribute ``name`` (the name users type,
-    e.g. ``"cond"``) and follows :class:`plugins.criterion.Criterion`.
+    e.g. ``"cond"``) and follows :class:`dynid_env.plugins.criterion.Criterion`.
     """
 
 
@@ -34,7 +34,7 @@ def dynid_add_estimators() -> list:
     """Return parameter-estimator classes to register.
 
     Each class has a unique string attribute ``name`` (e.g. ``"wls"``) and
-    follows :class:`plugins.estimator.Estimator` (scikit-learn style).
+    follows :class:`dynid_env.plugins.estimator.Estimator` (scikit-learn style).
     """
 
 
@@ -43,5 +43,5 @@ def dynid_add_backends() -> list:
     """Return robot backend classes (simulated, real or replay) to register.
 
     Each class has a unique string attribute ``name`` (e.g. ``"pybullet"``)
-    and follows :class:`plugins.backend.Backend`.
+    and follows :class:`dynid_env.plugins.backend.Backend`.
     """

@@ -3,7 +3,7 @@
 How it works (the pytest way, see ``docs/plugins.md``):
 
 1. A :class:`PluginHost` owns one :class:`pluggy.PluginManager` for the project
-   ``"dynid"`` with the hook specifications of :mod:`plugins.hookspecs`.
+   ``"dynid"`` with the hook specifications of :mod:`dynid_env.plugins.hookspecs`.
    Constructing it imports nothing.
 2. On the first access of a registry (``host.criteria``, ``host.estimators``,
    ``host.backends``) it loads every entry point of the group ``dynid`` that
@@ -41,8 +41,8 @@ from typing import Any
 
 import pluggy
 
-from . import hookspecs
-from .errors import DuplicatePluginError, InputError, PluginLoadError, UnknownPluginError
+from dynid_env.plugins import hookspecs
+from dynid_env.errors import DuplicatePluginError, InputError, PluginLoadError, UnknownPluginError
 
 #: Environment variable that turns third-party autoload off (built-ins still load).
 DISABLE_AUTOLOAD_ENV = "DYNID_DISABLE_PLUGIN_AUTOLOAD"

@@ -17,7 +17,7 @@ settings.load_profile(os.environ.get("DYNID_HYPOTHESIS_PROFILE", "ci"))
 
 import pytest  # noqa: E402
 
-from dynid_env.robots import load_robot  # noqa: E402
+from dynid_env.model.robots import load_robot  # noqa: E402
 
 
 @pytest.fixture(scope="session")

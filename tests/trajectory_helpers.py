@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dynid_env.trajectory import FourierTrajectory
+from dynid_env.trajectory.fourier import FourierTrajectory
 
 
 def excitation(n_dof: int, period: float, *, seed: int = 1, vmax: float = 2.0, amax: float = 4.0,

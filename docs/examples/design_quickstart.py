@@ -7,9 +7,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from dynid_env.design import design_trajectory
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.trajectory import FourierTrajectory, TrajectoryLimits
+from dynid_env.design.optimizer import design_trajectory
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.trajectory.fourier import FourierTrajectory, TrajectoryLimits
 
 
 def main(out_dir: Path) -> dict:

@@ -11,10 +11,10 @@ import numpy as np
 
 import dynid_env  # noqa: F401  -- registers "dynid_env/TorqueArm-v0"
 from dynid_env.backends.pybullet_backend import PyBulletBackend
-from dynid_env.experiment import run_experiment
-from dynid_env.recording import Recording
-from dynid_env.robots import load_robot
-from dynid_env.trajectory import FourierTrajectory
+from dynid_env.experiment.runner import run_experiment
+from dynid_env.experiment.recording import Recording
+from dynid_env.model.robots import load_robot
+from dynid_env.trajectory.fourier import FourierTrajectory
 
 # 1. A Gymnasium environment like any other: actions are joint torques (N*m).
 env = gym.make("dynid_env/TorqueArm-v0", backend_options={"torque_noise_std": [0.5, 0.05]})

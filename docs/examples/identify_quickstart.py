@@ -11,15 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from dynid_env.identification import identify, resolve_model
-from dynid_env.model_validation import plot_torques, validate_model
-from dynid_env.noise import characterise_noise
-from dynid_env.paper_identification import random_trajectory, simulate_recording
-from dynid_env.processing import ProcessingSettings
-from dynid_env.robots import load_robot
-from plugins import PluginHost, hookimpl
-from plugins.checks_estimator import check_estimator
-from plugins.estimator import Estimator
+from dynid_env.identification.identify import identify, resolve_model
+from dynid_env.validation.torque_validation import plot_torques, validate_model
+from dynid_env.identification.noise import characterise_noise
+from dynid_env.paper.identification_study import random_trajectory, simulate_recording
+from dynid_env.processing.pipeline import ProcessingSettings
+from dynid_env.model.robots import load_robot
+from dynid_env.plugins import PluginHost, hookimpl
+from dynid_env.plugins.checks_estimator import check_estimator
+from dynid_env.plugins.estimator import Estimator
 
 
 class RidgeLeastSquares(Estimator):

@@ -4,7 +4,7 @@ Run: ``python docs/examples/plugins_quickstart.py`` (tested by
 tests/plugins/test_docs_examples.py).
 """
 
-from plugins import PluginHost, UnknownPluginError, hookimpl
+from dynid_env.plugins import PluginHost, UnknownPluginError, hookimpl
 
 
 class TraceCriterion:

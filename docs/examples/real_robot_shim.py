@@ -10,10 +10,10 @@ The demo ``RobotIO`` is a frictionless 1-joint pendulum integrated in pure
 Python, so this file runs anywhere::
 
     python docs/examples/real_robot_shim.py --port 5555       # terminal 1
-    python -c "from dynid_env.network.backend import NetworkBackend as N; \\
+    python -c "from dynid_env.backends.network.backend import NetworkBackend as N; \\
                b = N(address='127.0.0.1:5555'); print(b.reset([0.0])); print(b.step([0.1]))"
 
-Only ``dynid_env.network.protocol`` is imported from dynid-env; it needs only
+Only ``dynid_env.backends.network.protocol`` is imported from dynid-env; it needs only
 the standard library, so you can copy that one file to the controller PC.
 Safety in this shim: drives start disabled; a watchdog disables them when
 the client falls silent; a malformed datagram or a non-finite command
@@ -27,9 +27,9 @@ import math
 import socket
 import time
 
-from dynid_env.network import protocol as P
+from dynid_env.backends.network import protocol as P
 
-TORQUE_SATURATED, DISABLED = 1, 32  # status bits (see plugins.backend.Status)
+TORQUE_SATURATED, DISABLED = 1, 32  # status bits (see dynid_env.plugins.backend.Status)
 
 
 class RobotIO:

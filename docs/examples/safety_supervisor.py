@@ -13,14 +13,14 @@ import numpy as np
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.errors import SafetyStop
-from dynid_env.network.backend import NetworkBackend
-from dynid_env.network.lossy_link import LossyLink
-from dynid_env.network.server import RobotServer
-from dynid_env.recording import Recording
-from dynid_env.robots import load_robot
-from dynid_env.safe_run import run_supervised
-from dynid_env.safety import SafetySupervisor, check_trajectory
-from dynid_env.trajectory import FourierTrajectory
+from dynid_env.backends.network.backend import NetworkBackend
+from dynid_env.backends.network.lossy_link import LossyLink
+from dynid_env.backends.network.server import RobotServer
+from dynid_env.experiment.recording import Recording
+from dynid_env.model.robots import load_robot
+from dynid_env.experiment.supervised_run import run_supervised
+from dynid_env.experiment.safety import SafetySupervisor, check_trajectory
+from dynid_env.trajectory.fourier import FourierTrajectory
 
 model = load_robot("planar2")
 traj = FourierTrajectory(a=[[0.3, -0.2, 0.1], [0.2, 0.1, -0.15]], b=[[0.1, 0.2, -0.1], [-0.2, 0.1, 0.05]],

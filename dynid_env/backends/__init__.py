@@ -1,7 +1,7 @@
 """Backends: the arm behind the environment (simulated, replayed, or real).
 
-The interface is :class:`plugins.backend.Backend`; backends are looked up by
-name through the plugin host (``plugins.get_host().backends.get("pybullet")``),
+The interface is :class:`dynid_env.plugins.backend.Backend`; backends are looked up by
+name through the plugin host (``dynid_env.plugins.get_host().backends.get("pybullet")``),
 see :func:`get_backend_class`.  Importing this package loads no simulator.
 """
 
@@ -11,9 +11,9 @@ from __future__ import annotations
 def get_backend_class(name: str) -> type:
     """The backend class registered under ``name`` (e.g. ``"pybullet"``, ``"fake"``, ``"replay"``).
 
-    Raises :class:`~plugins.errors.UnknownPluginError` with close matches for a typo.
+    Raises :class:`~dynid_env.errors.UnknownPluginError` with close matches for a typo.
     """
-    from plugins.registry import get_host
+    from dynid_env.plugins.registry import get_host
 
     return get_host().backends.get(name)
 

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.backend import Backend, BackendState, Status
+from dynid_env.plugins.backend import Backend, BackendState, Status
 
-from ..errors import BackendError, InputError, ShapeError
-from ..input_checks import reject_unknown
+from dynid_env.errors import BackendError, InputError, ShapeError
+from dynid_env.input_checks import reject_unknown
 
 
 class FakeBackend(Backend):

@@ -3,7 +3,7 @@ r"""The ``"pybullet"`` backend: a simulated torque-sensed arm.
 Physics
 -------
 The arm (any fixed-base URDF, ``planar2`` by default) is loaded with
-``URDF_USE_INERTIA_FROM_FILE`` into a private :class:`~dynid_env.bullet_client.PrivateBulletClient`
+``URDF_USE_INERTIA_FROM_FILE`` into a private :class:`~dynid_env.backends.bullet.client.PrivateBulletClient`
 (so several backends coexist in one process).  PyBullet's default velocity
 motors are disabled (``VELOCITY_CONTROL`` with ``force=0``) and every link and
 joint damping is zeroed, so the only dissipation is the friction we add.  At
@@ -80,11 +80,11 @@ from operator import le as _le, lt as _lt
 
 import numpy as np
 
-from plugins.backend import Backend, BackendState, Status
+from dynid_env.plugins.backend import Backend, BackendState, Status
 
-from ..bullet_urdf import load_urdf
-from ..errors import BackendError, InputError, ShapeError
-from ..input_checks import per_joint, reject_unknown
+from dynid_env.backends.bullet.urdf_loading import load_urdf
+from dynid_env.errors import BackendError, InputError, ShapeError
+from dynid_env.input_checks import per_joint, reject_unknown
 
 _VELOCITY_SOURCES = ("simulator", "encoder", "none")
 # Status flags built once: constructing an IntFlag per step costs about a microsecond.
@@ -104,7 +104,7 @@ def resolve_model(model=None, urdf=None, tip_link=None):
         if urdf is not None:
             raise InputError("give either model= or urdf=, not both")
         return model
-    from ..robots import load_robot
+    from dynid_env.model.robots import load_robot
 
     return load_robot("planar2" if urdf is None else urdf, tip_link=tip_link)
 
@@ -154,7 +154,7 @@ class PyBulletBackend(Backend):
     def __init__(self, **options) -> None:
         reject_unknown(options, "PyBulletBackend", self._OPTIONS)
         import pybullet as p
-        from ..bullet_client import PrivateBulletClient
+        from dynid_env.backends.bullet.client import PrivateBulletClient
 
         self._client = None
         self.model = model = resolve_model(options.get("model"), options.get("urdf"), options.get("tip_link"))

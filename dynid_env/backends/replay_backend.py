@@ -1,24 +1,24 @@
 """The ``"replay"`` backend: plays a recorded log back as if it were the arm.
 
 It ignores the torques it is given (the log's torques are what they were) and
-returns sample after sample of a :class:`~dynid_env.recording.Recording`, so a
+returns sample after sample of a :class:`~dynid_env.experiment.recording.Recording`, so a
 pipeline written against a live backend can be re-run offline on old data.
 
 Timing: ``reset`` returns sample 0; the ``k``-th ``step`` returns sample ``k``
 with ``tau_measured`` of sample ``k - 1`` (the torque the arm moved under from
-sample ``k - 1`` to ``k``, see :mod:`plugins.backend`).  Once the log is
+sample ``k - 1`` to ``k``, see :mod:`dynid_env.plugins.backend`).  Once the log is
 exhausted every further step repeats the last sample with
-:attr:`~plugins.backend.Status.END_OF_DATA` set.
+:attr:`~dynid_env.plugins.backend.Status.END_OF_DATA` set.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from plugins.backend import Backend, BackendState, Status
+from dynid_env.plugins.backend import Backend, BackendState, Status
 
-from ..errors import BackendError, InputError, RecordingError, ShapeError
-from ..input_checks import reject_unknown
+from dynid_env.errors import BackendError, InputError, RecordingError, ShapeError
+from dynid_env.input_checks import reject_unknown
 
 
 class ReplayBackend(Backend):
@@ -39,7 +39,7 @@ class ReplayBackend(Backend):
 
     def __init__(self, *, recording=None, model=None, check_start=None, **unknown) -> None:
         reject_unknown(unknown, "ReplayBackend", ["recording", "model", "check_start"])
-        from ..recording import Recording
+        from dynid_env.experiment.recording import Recording
 
         if recording is None:
             raise InputError("the replay backend needs recording= (a Recording or a .npz/.csv path)")

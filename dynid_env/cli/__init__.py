@@ -14,11 +14,11 @@ import importlib
 import pkgutil
 import sys
 
-from ..errors import DynIdError
+from dynid_env.errors import DynIdError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
+    from dynid_env import __version__
 
     parser = argparse.ArgumentParser(
         prog="dynid",

@@ -1,5 +1,5 @@
 import sys
 
-from . import main
+from dynid_env.cli import main
 
 sys.exit(main())

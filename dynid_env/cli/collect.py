@@ -7,7 +7,7 @@ Example::
 ``--noise`` takes the torque-sensor noise standard deviations in N*m, one per
 joint (``2.25,0.22``) or one for all, ``off`` (default), or ``paper`` for the
 paper's residual variances 5.0832 and 0.0499 N²m² (planar2 only).
-Every run goes through the safety supervisor (:mod:`dynid_env.safety`): the
+Every run goes through the safety supervisor (:mod:`dynid_env.experiment.safety`): the
 trajectory is checked against the position, velocity, acceleration and torque
 limits on a fine grid before any motion, commands are clamped to the torque
 limits, and a limit breach, lost or stale data or NaN stops the arm
@@ -26,7 +26,7 @@ import argparse
 import math
 import sys
 
-from ..errors import DynIdError, InputError
+from dynid_env.errors import DynIdError, InputError
 
 #: the paper's per-joint torque-residual variances (N^2 m^2), section 4.2
 PAPER_SIGMA2 = (5.0832, 0.0499)
@@ -86,11 +86,11 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..backends import get_backend_class
-    from ..controllers import PID, ComputedTorque
-    from ..safe_run import run_supervised
-    from ..robots import load_robot
-    from ..trajectory import FourierTrajectory, load_json_record
+    from dynid_env.backends import get_backend_class
+    from dynid_env.experiment.controllers import PID, ComputedTorque
+    from dynid_env.experiment.supervised_run import run_supervised
+    from dynid_env.model.robots import load_robot
+    from dynid_env.trajectory.fourier import FourierTrajectory, load_json_record
 
     record = load_json_record(args.trajectory)
     trajectory = FourierTrajectory.from_dict(record)

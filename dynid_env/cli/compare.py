@@ -26,9 +26,9 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-    from ..suite import load_suite, run_suite, write_report
-    from ._progress import Progress
+    from dynid_env.errors import InputError
+    from dynid_env.suite import load_suite, run_suite, write_report
+    from dynid_env.cli._progress import Progress
 
     spec = load_suite(args.suite)
     if args.jobs is not None and args.jobs < 1:

@@ -68,7 +68,7 @@ def register(sub) -> None:
 
 
 def _floats(text, n, what):
-    from ..errors import InputError
+    from dynid_env.errors import InputError
 
     if text is None:
         return None
@@ -85,7 +85,7 @@ def _floats(text, n, what):
 
 def parse_options(items) -> dict:
     """``["omega2=-75", "weight_cond=None"]`` -> ``{"omega2": -75.0, "weight_cond": None}``."""
-    from ..errors import InputError
+    from dynid_env.errors import InputError
 
     out = {}
     for item in items:
@@ -107,24 +107,24 @@ def build_setting(args):
     """Model, limits and Sigma from the command-line arguments."""
     import numpy as np
 
-    from ..robots import load_robot
-    from ..trajectory import TrajectoryLimits
+    from dynid_env.model.robots import load_robot
+    from dynid_env.trajectory.fourier import TrajectoryLimits
 
     robot = load_robot(args.robot, tip_link=args.tip_link)
     kind = args.model
     if kind == "auto":
-        from ..identification import default_model_kind
+        from dynid_env.identification.identify import default_model_kind
 
         kind = default_model_kind(args.robot)
     if kind == "paper":
-        from ..errors import InputError
-        from ..paper_model import Planar2PaperModel
+        from dynid_env.errors import InputError
+        from dynid_env.model.planar2_paper import Planar2PaperModel
 
         if robot.n_dof != 2:
             raise InputError(f"--model paper is the planar2 9-parameter model; {args.robot} has {robot.n_dof} joints")
         model = Planar2PaperModel()
     else:
-        from ..base_parameters import compute_base_parameters
+        from dynid_env.model.base_parameters import compute_base_parameters
 
         model = compute_base_parameters(robot, seed=args.seed)
     n = robot.n_dof
@@ -154,9 +154,9 @@ def build_setting(args):
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..design import design_trajectory
-    from ..robots import robot_reference
-    from ..trajectory_plot import plot_trajectory
+    from dynid_env.design.optimizer import design_trajectory
+    from dynid_env.model.robots import robot_reference
+    from dynid_env.trajectory.plot import plot_trajectory
 
     robot, model, limits, sigma = build_setting(args)
     options = parse_options(args.option)
@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     files = ["trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"]
     if args.random is not None:
-        from ..design import random_excitation
+        from dynid_env.design.optimizer import random_excitation
 
         traj, criteria = random_excitation(model, limits=limits, n_harmonics=args.harmonics, period=args.period,
                                            rate=args.rate, fill=args.random, seed=args.seed)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 def parse_options(items) -> dict:
     """``["key=value", ...]`` -> dict; values are parsed as JSON when possible (numbers, lists, true/false)."""
-    from ..errors import InputError
+    from dynid_env.errors import InputError
 
     out = {}
     for item in items or []:
@@ -40,7 +40,7 @@ def add_processing_arguments(p) -> None:
 
 
 def settings_from_args(args):
-    from ..processing import ProcessingSettings
+    from dynid_env.processing.pipeline import ProcessingSettings
 
     average = not args.no_average
     return ProcessingSettings(period=args.period, average=average, skip_periods=args.skip_periods if average else 0,
@@ -82,7 +82,7 @@ def register(sub) -> None:
 
 def recorded_robot(recordings) -> tuple[str, str | None] | None:
     """``(robot, tip_link)`` the recordings' metadata names (``dynid collect`` writes them), if they agree."""
-    from ..errors import InputError
+    from dynid_env.errors import InputError
 
     found = {(r.metadata.get("robot"), r.metadata.get("tip_link")) for r in recordings
              if isinstance(r.metadata, dict) and r.metadata.get("robot")}
@@ -95,11 +95,11 @@ def recorded_robot(recordings) -> tuple[str, str | None] | None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..identification import default_model_kind, identify, resolve_model
-    from ..model_validation import plot_torques, validate_model
-    from ..noise import characterise_noise, plot_noise
-    from ..processing import process_recording
-    from ..recording import Recording
+    from dynid_env.identification.identify import default_model_kind, identify, resolve_model
+    from dynid_env.validation.torque_validation import plot_torques, validate_model
+    from dynid_env.identification.noise import characterise_noise, plot_noise
+    from dynid_env.processing.pipeline import process_recording
+    from dynid_env.experiment.recording import Recording
 
     settings = settings_from_args(args)
     recs = [Recording.load(path) for path in args.recordings]

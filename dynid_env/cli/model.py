@@ -24,15 +24,15 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..base_parameters import compute_base_parameters
-    from ..robots import load_robot
+    from dynid_env.model.base_parameters import compute_base_parameters
+    from dynid_env.model.robots import load_robot
 
     model = load_robot(args.robot, tip_link=args.tip_link)
     base = compute_base_parameters(model, seed=args.seed)
     report = None
     if args.check:
-        from ..compiled_regressor import status
-        from ..pybullet_reference import compare_with_pybullet
+        from dynid_env.model.compiled_regressor import status
+        from dynid_env.backends.bullet.reference import compare_with_pybullet
 
         report = compare_with_pybullet(model, n_samples=args.samples, seed=args.seed)
         report["regressor_code"] = status()

@@ -28,7 +28,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from ..paper import run_paper
+    from dynid_env.paper.report import run_paper
 
     t0 = time.perf_counter()
 

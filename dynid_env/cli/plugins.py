@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 import json
 
-import plugins as plugin_host
-from plugins.registry import DISABLE_AUTOLOAD_ENV, KINDS, PluginFailure, PluginHost, PluginInfo
+import dynid_env.plugins as plugin_host
+from dynid_env.plugins.registry import DISABLE_AUTOLOAD_ENV, KINDS, PluginFailure, PluginHost, PluginInfo
 
 
 def register(subparsers) -> None:
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
 
 def collect(host: PluginHost) -> dict:
     """Everything ``dynid plugins`` shows, as JSON-ready data."""
-    from .. import __version__
+    from dynid_env import __version__
 
     report: dict = {
         "dynid_env": __version__,

@@ -25,10 +25,10 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-    from ..identification import IdentificationResult, resolve_model
-    from ..model_validation import plot_torques, validate_model, validation_settings
-    from ..recording import Recording
+    from dynid_env.errors import InputError
+    from dynid_env.identification.identify import IdentificationResult, resolve_model
+    from dynid_env.validation.torque_validation import plot_torques, validate_model, validation_settings
+    from dynid_env.experiment.recording import Recording
 
     result = IdentificationResult.load_json(args.result)
     spec = result.model or {}

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from dynid_env.errors import InputError
 
 
 class ArmViewer:
@@ -27,8 +27,8 @@ class ArmViewer:
 
     def __init__(self, urdf_path, joint_names, width: int = 320, height: int = 240) -> None:
         import pybullet as p
-        from ..bullet_client import PrivateBulletClient
-        from ..bullet_urdf import load_urdf
+        from dynid_env.backends.bullet.client import PrivateBulletClient
+        from dynid_env.backends.bullet.urdf_loading import load_urdf
 
         if urdf_path is None:
             raise InputError("rendering needs a robot model with a URDF (this backend has none)")

@@ -60,10 +60,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from plugins.backend import Backend, Status
+from dynid_env.plugins.backend import Backend, Status
 
-from ..errors import InputError, NonFiniteError, SafetyStop, ShapeError
-from ..input_checks import reject_unknown
+from dynid_env.errors import InputError, NonFiniteError, SafetyStop, ShapeError
+from dynid_env.input_checks import reject_unknown
 
 __all__ = ["TorqueArmEnv"]
 
@@ -88,7 +88,7 @@ def _unchecked_step(backend):
 def _load_reference(reference):
     if reference is None or hasattr(reference, "period"):
         return reference
-    from ..trajectory import FourierTrajectory
+    from dynid_env.trajectory.fourier import FourierTrajectory
 
     return FourierTrajectory.load_json(reference)
 
@@ -126,7 +126,7 @@ class TorqueArmEnv(gym.Env):
     render_mode : {None, "rgb_array"}
     render_size : (width, height) of rendered frames.
     safety : None, bool or dict
-        Put a :class:`~dynid_env.safety.SafetySupervisor` between the env and
+        Put a :class:`~dynid_env.experiment.safety.SafetySupervisor` between the env and
         the backend (a dict gives its options, e.g. ``{"on_stop": "hold"}``).
         Default ``None``: on for nondeterministic (real, network) backends, off
         for simulators.  With a supervisor, a ``reference`` that violates the
@@ -190,18 +190,18 @@ class TorqueArmEnv(gym.Env):
             if backend_options:
                 raise InputError("backend_options apply only when backend is given by name")
             return backend
-        from ..backends import get_backend_class
+        from dynid_env.backends import get_backend_class
 
         cls = get_backend_class(backend)
         if "model" not in backend_options:
             # the Backend contract: constructors take model= (a simulator needs it, others check joints)
-            from ..robots import load_robot
+            from dynid_env.model.robots import load_robot
 
             backend_options["model"] = load_robot(robot, tip_link=tip_link)
         return cls(**backend_options)
 
     def _supervise(self, backend: Backend, safety) -> Backend:
-        from ..safety import SafetySupervisor
+        from dynid_env.experiment.safety import SafetySupervisor
 
         if isinstance(backend, SafetySupervisor):
             self.supervised = True
@@ -217,7 +217,7 @@ class TorqueArmEnv(gym.Env):
         return SafetySupervisor(backend, **(safety if isinstance(safety, dict) else {}))
 
     def _plan_reference(self) -> None:
-        from ..experiment import reference_grid
+        from dynid_env.experiment.runner import reference_grid
 
         k = self.reference.period / self.dt
         if abs(k - round(k)) > 1e-9 * k:
@@ -308,7 +308,7 @@ class TorqueArmEnv(gym.Env):
         if model is None:
             if self.model is None:
                 raise InputError("reward='information' needs a backend with a robot model or information_model=")
-            from ..base_parameters import compute_base_parameters
+            from dynid_env.model.base_parameters import compute_base_parameters
 
             model = compute_base_parameters(self.model, seed=0)
         if getattr(model, "n_dof", None) != self.n_dof or not callable(getattr(model, "regressor", None)):
@@ -412,7 +412,7 @@ class TorqueArmEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._viewer is None:
-            from .rendering import ArmViewer
+            from dynid_env.envs.rendering import ArmViewer
 
             self._viewer = ArmViewer(self.model.urdf_path if self.model is not None else None,
                                      self.model.joint_names if self.model is not None else None,

@@ -6,9 +6,9 @@
 >>> write_report(run)
 """
 
-from .report import write_report
-from .runner import InlineExecutor, SuiteRun, read_results, run_suite
-from .spec import PluginChoice, SuiteSpec, load_suite
+from dynid_env.suite.report import write_report
+from dynid_env.suite.runner import InlineExecutor, SuiteRun, read_results, run_suite
+from dynid_env.suite.spec import PluginChoice, SuiteSpec, load_suite
 
 __all__ = ["InlineExecutor", "PluginChoice", "SuiteRun", "SuiteSpec", "load_suite", "read_results", "run_suite",
            "write_report"]

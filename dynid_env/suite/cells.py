@@ -40,7 +40,7 @@ def cell_key(crit_key: str, est_key: str, level: int, assumed: int, trial: int) 
 def _model(spec):
     key = ("model", spec.robot, spec.model)
     if key not in _CACHE:
-        from ..identification import resolve_model
+        from dynid_env.identification.identify import resolve_model
 
         _CACHE[key] = resolve_model(spec.robot, spec.model)
     return _CACHE[key]
@@ -53,8 +53,8 @@ def _failure(exc: BaseException) -> dict:
 
 def run_design(spec_dict: dict, crit_index: int) -> dict:
     """Optimise the trajectory of criterion ``crit_index``; returns the design record."""
-    from ..design import design_trajectory
-    from .spec import SuiteSpec
+    from dynid_env.design.optimizer import design_trajectory
+    from dynid_env.suite.spec import SuiteSpec
 
     spec = SuiteSpec.from_normalized(spec_dict)
     choice = spec.criteria[crit_index]
@@ -79,9 +79,9 @@ def _clean(d: dict) -> dict:
 
 def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, trial: int):
     """One data set: (IdentificationData without Sigma, truth) for the suite's data source."""
-    from plugins.estimator import IdentificationData
+    from dynid_env.plugins.estimator import IdentificationData
 
-    from ..trajectory import FourierTrajectory, time_grid
+    from dynid_env.trajectory.fourier import FourierTrajectory, time_grid
 
     truth = model.dynid_truth
     variances = np.asarray(spec.levels[level], dtype=float)
@@ -104,11 +104,11 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
                                   model=model, t=t, q=q, dq=dq, ddq=ddq, tau_samples=tau.reshape(-1, model.n_dof))
         return data
     # PyBullet: run the designed trajectory on the simulated arm, then the paper's processing
-    from ..backends.pybullet_backend import PyBulletBackend
-    from ..experiment import run_experiment
-    from ..identification import build_data
-    from ..processing import ProcessingSettings, process_recording
-    from ..robots import load_robot
+    from dynid_env.backends.pybullet_backend import PyBulletBackend
+    from dynid_env.experiment.runner import run_experiment
+    from dynid_env.identification.identify import build_data
+    from dynid_env.processing.pipeline import ProcessingSettings, process_recording
+    from dynid_env.model.robots import load_robot
 
     robot = load_robot(spec.robot)
     backend = PyBulletBackend(model=robot, torque_noise_std=np.sqrt(variances))
@@ -124,10 +124,10 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
 def run_estimation(spec_dict: dict, crit_key: str, trajectory_dict: dict, level: int, trials: list[int],
                    wanted: list[str] | None = None) -> list[dict]:
     """Cells for ``trials`` of one (criterion, noise level): every estimator x assumed Sigma."""
-    from plugins import get_host
-    from plugins.estimator import IdentificationData
+    from dynid_env.plugins import get_host
+    from dynid_env.plugins.estimator import IdentificationData
 
-    from .spec import SuiteSpec
+    from dynid_env.suite.spec import SuiteSpec
 
     spec = SuiteSpec.from_normalized(spec_dict)
     host = get_host()

@@ -45,7 +45,7 @@ def _write_table(out: Path, stem: str, header: list[str], rows: list[list], titl
 def _versions(spec) -> dict:
     from importlib.metadata import version
 
-    from plugins import get_host
+    from dynid_env.plugins import get_host
 
     host = get_host()
     plugins = {"criteria": {}, "estimators": {}}
@@ -108,7 +108,7 @@ def group_estimates(spec, records, truth, names):
 
 def write_report(run) -> dict:
     """Write tables, plots and ``summary.json`` for a :class:`SuiteRun`; returns the summary."""
-    from ..identification import resolve_model
+    from dynid_env.identification.identify import resolve_model
 
     spec, out = run.spec, run.out_dir
     model = resolve_model(spec.robot, spec.model)

@@ -24,9 +24,9 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_complet
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
-from .cells import cell_key, design_key, run_design, run_estimation
-from .spec import SuiteSpec
+from dynid_env.errors import InputError
+from dynid_env.suite.cells import cell_key, design_key, run_design, run_estimation
+from dynid_env.suite.spec import SuiteSpec
 
 RESULTS = "results.jsonl"
 
@@ -92,11 +92,11 @@ def check_suite(spec: SuiteSpec) -> None:
     """Refuse, before any cell runs, what no cell could do: an unknown criterion or estimator name
     or option (with the closest names), or noise variances that do not fit the robot's joints.
     A plugin that *fails* while running still fails only its own cells."""
-    from plugins import get_host
+    from dynid_env.plugins import get_host
 
-    from ..design import resolve_criterion
-    from ..errors import DynIdError
-    from .cells import _model
+    from dynid_env.design.optimizer import resolve_criterion
+    from dynid_env.errors import DynIdError
+    from dynid_env.suite.cells import _model
 
     host = get_host()
     for kind, choices in (("criteria", spec.criteria), ("estimators", spec.estimators)):

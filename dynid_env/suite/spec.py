@@ -14,7 +14,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
+from dynid_env.errors import InputError
 
 SCHEMA_VERSION = 1
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from dynid_env.backends.fake_backend import FakeBackend
-from dynid_env.recording import Recording
-from plugins.backend import Backend, BackendState
-from plugins.checks_backend import BackendCheckError, check_backend
-from plugins.registry import get_host
+from dynid_env.experiment.recording import Recording
+from dynid_env.plugins.backend import Backend, BackendState
+from dynid_env.plugins.checks_backend import BackendCheckError, check_backend
+from dynid_env.plugins.registry import get_host
 
 
 def _small_recording():
@@ -33,8 +33,8 @@ def _factory(name, planar2):
 @pytest.mark.parametrize("name", get_host().backends.names())
 def test_every_discovered_backend_conforms(name, planar2):
     if name == "network":  # needs a robot to talk to: a loopback robot server on 127.0.0.1
-        from dynid_env.network.backend import NetworkBackend
-        from dynid_env.network.server import RobotServer
+        from dynid_env.backends.network.backend import NetworkBackend
+        from dynid_env.backends.network.server import RobotServer
 
         with RobotServer() as server:
             check_backend(lambda: NetworkBackend(address=server.address))

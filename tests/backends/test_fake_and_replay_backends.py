@@ -8,8 +8,8 @@ import pytest
 from dynid_env.backends.fake_backend import FakeBackend
 from dynid_env.backends.replay_backend import ReplayBackend
 from dynid_env.errors import BackendError, InputError, UnknownOptionError
-from dynid_env.recording import Recording
-from plugins.backend import Status
+from dynid_env.experiment.recording import Recording
+from dynid_env.plugins.backend import Status
 
 
 def test_double_integrator_closed_form():

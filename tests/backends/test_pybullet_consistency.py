@@ -17,7 +17,7 @@ import pytest
 from trajectory_helpers import excitation
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
-from dynid_env.experiment import run_experiment
+from dynid_env.experiment.runner import run_experiment
 
 
 def _rms_over_range(rec, model, ddq):
@@ -92,7 +92,7 @@ def test_links_without_inertial_are_massless_like_the_model(tmp_path):
     """PyBullet gives a link with no <inertial> 1 kg; the model (URDF convention) none. The backend follows the model."""
     import warnings
 
-    from dynid_env.robots import builtin_urdf_path, load_robot
+    from dynid_env.model.robots import builtin_urdf_path, load_robot
 
     text = Path(builtin_urdf_path("planar2")).read_text().replace("</robot>", """
   <joint name="tool_joint" type="fixed"><parent link="link2"/><child link="tool"/>

@@ -7,7 +7,7 @@ import pytest
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.errors import InputError, ShapeError, UnknownOptionError
-from plugins.backend import Status
+from dynid_env.plugins.backend import Status
 
 
 def _run(backend, n, tau=(0.5, 0.1), q0=(0.3, -0.2)):
@@ -90,7 +90,7 @@ def test_two_backends_in_one_process_do_not_interfere(planar2):
 
 
 def test_locked_off_chain_joints_stay_at_zero():
-    from dynid_env.robots import load_robot
+    from dynid_env.model.robots import load_robot
 
     panda = load_robot("franka_panda")
     with PyBulletBackend(model=panda) as b:
@@ -148,7 +148,7 @@ def test_coulomb_friction_does_not_chatter_at_rest(planar2):
 def test_the_physics_period_divides_the_control_period_and_keeps_friction_stable(planar2):
     import warnings
 
-    from dynid_env.robots import load_robot
+    from dynid_env.model.robots import load_robot
 
     with PyBulletBackend(model=planar2, control_dt=1.5e-3) as b:  # at most 1 ms, dividing 1.5 ms
         assert b.physics_dt == pytest.approx(0.75e-3)

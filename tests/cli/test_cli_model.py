@@ -1,7 +1,7 @@
 import json
 
 from dynid_env.cli import main
-from dynid_env.compiled_regressor import status
+from dynid_env.model.compiled_regressor import status
 
 
 def test_dynid_model_prints_parameters_and_pybullet_check(capsys):

@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 
 from dynid_env.cli import main
-from dynid_env.robots import builtin_urdf_path
+from dynid_env.model.robots import builtin_urdf_path
 
 
 def test_pipeline_on_a_urdf_path_needs_the_robot_only_once(tmp_path, monkeypatch, capsys):

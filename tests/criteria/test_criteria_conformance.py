@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from plugins import PluginHost
-from plugins.checks_criterion import CriterionCheckError, check_criterion
-from plugins.criterion import Criterion
-from plugins.errors import UnknownOptionError
+from dynid_env.plugins import PluginHost
+from dynid_env.plugins.checks_criterion import CriterionCheckError, check_criterion
+from dynid_env.plugins.criterion import Criterion
+from dynid_env.errors import UnknownOptionError
 
 HOST = PluginHost()
 NAMES = HOST.criteria.names()

@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from criteria import (Armstrong, Condition, CondDOptimality, DOptimality, GautierKhalil, GoalAttainment,
+from dynid_env.criteria import (Armstrong, Condition, CondDOptimality, DOptimality, GautierKhalil, GoalAttainment,
                       Hadamard, PresseGautier)
-from plugins.errors import InputError, ShapeError
+from dynid_env.errors import InputError, ShapeError
 
 
 def orthogonal_w(rows=60, scales=(1.0, 2.0, 4.0), seed=0):

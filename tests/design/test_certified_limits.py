@@ -8,11 +8,11 @@ millisecond -- passes.
 
 import numpy as np
 
-from dynid_env.design import design_trajectory
-from dynid_env.design_problem import DesignProblem
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.safety import check_trajectory
-from dynid_env.trajectory import TrajectoryLimits
+from dynid_env.design.optimizer import design_trajectory
+from dynid_env.design.problem import DesignProblem
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.experiment.safety import check_trajectory
+from dynid_env.trajectory.fourier import TrajectoryLimits
 
 LIM = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
 

@@ -59,7 +59,7 @@ def test_docs_example_runs(tmp_path):
 
 @pytest.mark.slow
 def test_paper_study_quick(tmp_path):
-    from dynid_env.paper_design import run_design_study
+    from dynid_env.paper.design_study import run_design_study
 
     summary = run_design_study(tmp_path, starts=1, quick=True)
     for name in ("table2.md", "table2.csv", "table3.md", "table3.csv", "figure5_cond_vs_points.png",

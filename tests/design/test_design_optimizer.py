@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from criteria import Condition, DOptimality
-from dynid_env.design import design_trajectory, resolve_criterion
-from dynid_env.design_problem import DesignProblem
+from dynid_env.criteria import Condition, DOptimality
+from dynid_env.design.optimizer import design_trajectory, resolve_criterion
+from dynid_env.design.problem import DesignProblem
 from dynid_env.errors import InfeasibleError, InputError
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.trajectory import TrajectoryLimits
-from plugins.criterion import Criterion, RankOneRows
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.trajectory.fourier import TrajectoryLimits
+from dynid_env.plugins.criterion import Criterion, RankOneRows
 
 LIM = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
 # per-joint variances scaled by 200/2000 so that F2 keeps the scale of the paper's M = 2000 setup
@@ -79,8 +79,8 @@ def test_goal_attainment_moves_past_attainable_goals(model):
 
 
 def test_numerical_base_parameters_of_a_urdf_arm():
-    from dynid_env.base_parameters import compute_base_parameters
-    from dynid_env.robots import load_robot
+    from dynid_env.model.base_parameters import compute_base_parameters
+    from dynid_env.model.robots import load_robot
 
     robot = load_robot("planar2")
     base = compute_base_parameters(robot, seed=0)
@@ -107,7 +107,7 @@ def test_unattainable_omega2_is_reported(model):
 
 
 def test_non_identifiable_parameters_fail_early():
-    from dynid_env.robots import load_robot
+    from dynid_env.model.robots import load_robot
 
     robot = load_robot("planar2")  # standard parameters: W is rank deficient for every trajectory
     with pytest.raises(InfeasibleError, match="rank"):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import InputError, ShapeError
-from dynid_env.trajectory import (FourierTrajectory, TrajectoryLimits, boundary_matrix, fourier_basis,
+from dynid_env.trajectory.fourier import (FourierTrajectory, TrajectoryLimits, boundary_matrix, fourier_basis,
                                   read_samples_csv, time_grid)
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from dynid_env.cli import main
-from dynid_env.design import random_excitation
+from dynid_env.design.optimizer import random_excitation
 from dynid_env.errors import InputError
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.trajectory import FourierTrajectory, TrajectoryLimits
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.trajectory.fourier import FourierTrajectory, TrajectoryLimits
 
 LIM = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import InputError
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.regressor_derivatives import _generic, _planar2_paper, regressor_state_derivatives
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.model.regressor_derivatives import _generic, _planar2_paper, regressor_state_derivatives
 
 
 def states(n, m=25, seed=0):
@@ -23,7 +23,7 @@ def test_paper_closed_form_matches_complex_step():
 
 
 def test_generic_derivatives_of_a_urdf_model_match_central_differences():
-    from dynid_env.robots import load_robot
+    from dynid_env.model.robots import load_robot
 
     model = load_robot("planar2")
     q, dq, ddq = states(2, m=5)

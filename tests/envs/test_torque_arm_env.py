@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import dynid_env  # noqa: F401  (registers the env)
 from dynid_env.envs.torque_arm import TorqueArmEnv
 from dynid_env.errors import InputError, NonFiniteError, ShapeError, UnknownOptionError
-from plugins.errors import UnknownPluginError
+from dynid_env.errors import UnknownPluginError
 
 ENV_ID = "dynid_env/TorqueArm-v0"
 
@@ -169,7 +169,7 @@ def test_leaving_the_bounds_terminates_with_a_reason():
 
 
 def test_replay_backend_env_ends_with_the_log(tmp_path):
-    from dynid_env.recording import Recording
+    from dynid_env.experiment.recording import Recording
 
     t = np.arange(30) * 1e-3
     rec = Recording(t=t, q=np.column_stack([t, -t]), dq=np.ones((30, 2)), tau_measured=np.zeros((30, 2)))
@@ -211,7 +211,7 @@ def test_reset_options_are_checked():
 @pytest.mark.filterwarnings(TORQUE_BOX_RECOMMENDATION)
 def test_network_env_passes_check_env_against_a_loopback_robot():
     from dynid_env.envs.registration import ENV_IDS
-    from dynid_env.network.server import RobotServer
+    from dynid_env.backends.network.server import RobotServer
 
     assert set(ENV_IDS) <= set(gym.registry)
     with RobotServer(watchdog_s=2.0) as server:
@@ -231,7 +231,7 @@ def test_network_env_passes_check_env_against_a_loopback_robot():
 def test_fast_path_never_bypasses_a_wrapping_backend(planar2):
     """A backend overriding step() (a supervisor, say) is called even if it forwards step_floats."""
     from dynid_env.backends.pybullet_backend import PyBulletBackend
-    from plugins.backend import Backend
+    from dynid_env.plugins.backend import Backend
 
     calls = []
 
@@ -272,7 +272,7 @@ def test_fast_path_never_bypasses_a_wrapping_backend(planar2):
 
 
 def test_information_reward_with_the_paper_model():
-    from dynid_env.paper_model import Planar2PaperModel
+    from dynid_env.model.planar2_paper import Planar2PaperModel
 
     env = TorqueArmEnv(reward="information", information_model=Planar2PaperModel())
     env.reset(seed=0)
@@ -294,7 +294,7 @@ def test_step_before_reset_is_refused_without_order_enforcing():
 
 def test_supervised_env_refuses_a_bad_reference_and_ends_the_episode_on_a_stop():
     from dynid_env.errors import SafetyStop
-    from dynid_env.trajectory import FourierTrajectory
+    from dynid_env.trajectory.fourier import FourierTrajectory
 
     # a = 6 rad/s at 0.05 Hz: |dq| reaches 6 > 5.2 rad/s
     fast = FourierTrajectory(a=[[6.0], [0.0]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0)

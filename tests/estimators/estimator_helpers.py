@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from plugins.estimator import IdentificationData
+from dynid_env.plugins.estimator import IdentificationData
 
 PAPER_SIGMA2 = np.array([5.0832, 0.0499])
 # Plausible base parameters p1..p9 (magnitudes of the paper's Table 4).

@@ -2,9 +2,9 @@
 
 import pytest
 
-from plugins import PluginHost
-from plugins.checks_estimator import CheckFailure, check_estimator
-from plugins.estimator import Estimator
+from dynid_env.plugins import PluginHost
+from dynid_env.plugins.checks_estimator import CheckFailure, check_estimator
+from dynid_env.plugins.estimator import Estimator
 
 HOST = PluginHost()
 NAMES = HOST.estimators.names()

@@ -5,10 +5,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from estimators.ordinary_least_squares import OrdinaryLeastSquares
-from estimators.weighted_least_squares import WeightedLeastSquares
-from plugins.errors import InputError, NonFiniteError, NotFittedError, RankDeficientError, ShapeError, UnknownOptionError
-from plugins.estimator import IdentificationData
+from dynid_env.estimators.ordinary_least_squares import OrdinaryLeastSquares
+from dynid_env.estimators.weighted_least_squares import WeightedLeastSquares
+from dynid_env.errors import InputError, NonFiniteError, NotFittedError, RankDeficientError, ShapeError, UnknownOptionError
+from dynid_env.plugins.estimator import IdentificationData
 
 from estimator_helpers import P_TRUE, PAPER_SIGMA2, make_data
 
@@ -116,7 +116,7 @@ def test_cwls_matches_scipy_bounded_least_squares(paper_model):
     # Independent solver: scipy's lsq_linear (trust-region reflective) on the whitened problem.
     from scipy.optimize import lsq_linear
 
-    from estimators.constrained_wls import ConstrainedWLS
+    from dynid_env.estimators.constrained_wls import ConstrainedWLS
 
     d = make_data(paper_model, seed=7, n_samples=400)
     wls = WeightedLeastSquares().fit(d)

@@ -31,8 +31,8 @@ def _estimates(model, weights):
 
 
 def test_wls_reaches_the_cramer_rao_bound(paper_model):
-    from estimators.weighted_least_squares import WeightedLeastSquares
-    from plugins.estimator import IdentificationData
+    from dynid_env.estimators.weighted_least_squares import WeightedLeastSquares
+    from dynid_env.plugins.estimator import IdentificationData
 
     t = np.arange(2000) * 0.01
     q, dq, ddq = fourier_motion(t)

@@ -9,7 +9,7 @@ from trajectory_helpers import excitation
 from dynid_env.cli import main
 from dynid_env.cli.collect import parse_noise
 from dynid_env.errors import InputError
-from dynid_env.recording import Recording
+from dynid_env.experiment.recording import Recording
 
 
 def test_collect_writes_a_recording_with_progress(tmp_path, capsys):
@@ -57,7 +57,7 @@ def test_parse_noise():
 
 
 def test_collect_saves_the_partial_recording_when_stopped(tmp_path, capsys, monkeypatch):
-    import dynid_env.experiment as experiment
+    import dynid_env.experiment.runner as experiment
     from dynid_env.errors import BackendError
 
     real = experiment.run_experiment
@@ -81,7 +81,7 @@ def test_collect_saves_the_partial_recording_when_stopped(tmp_path, capsys, monk
 
 def test_collect_refuses_an_unsafe_trajectory_before_any_motion(tmp_path, capsys):
     from dynid_env.cli import main
-    from dynid_env.trajectory import FourierTrajectory
+    from dynid_env.trajectory.fourier import FourierTrajectory
 
     fast = FourierTrajectory(a=[[6.0], [0.0]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0)  # |dq| = 6 > 5.2
     path = fast.save_json(tmp_path / "fast.json")
@@ -94,7 +94,7 @@ def test_collect_refuses_an_unsafe_trajectory_before_any_motion(tmp_path, capsys
 
 def test_collect_network_backend_needs_an_address(tmp_path, capsys):
     from dynid_env.cli import main
-    from dynid_env.trajectory import FourierTrajectory
+    from dynid_env.trajectory.fourier import FourierTrajectory
 
     path = FourierTrajectory(a=[[0.1], [0.1]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0).save_json(tmp_path / "t.json")
     assert main(["collect", str(path), "-o", str(tmp_path / "r.npz"), "--backend", "network"]) == 2

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dynid_env.backends.fake_backend import FakeBackend
-from dynid_env.controllers import PID, ComputedTorque
+from dynid_env.experiment.controllers import PID, ComputedTorque
 from dynid_env.errors import InputError, ShapeError
 
 
@@ -88,9 +88,9 @@ def test_state_mode_matches_reference_mode_on_the_reference(planar2):
 
 def test_coulomb_feedforward_is_smoothed_like_the_simulated_arm(planar2):
     from dynid_env.backends.pybullet_backend import PyBulletBackend
-    from dynid_env.controllers import smooth_coulomb
-    from dynid_env.experiment import run_experiment
-    from dynid_env.paper_identification import random_trajectory
+    from dynid_env.experiment.controllers import smooth_coulomb
+    from dynid_env.experiment.runner import run_experiment
+    from dynid_env.paper.identification_study import random_trajectory
 
     # at rest to rounding (a trajectory's start), the exact sign would push the full Coulomb torque
     q = np.zeros((1, 2))

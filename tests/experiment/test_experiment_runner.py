@@ -9,10 +9,10 @@ from trajectory_helpers import excitation
 from dynid_env import __version__
 from dynid_env.backends.fake_backend import FakeBackend
 from dynid_env.backends.pybullet_backend import PyBulletBackend
-from dynid_env.controllers import PID, ComputedTorque
+from dynid_env.experiment.controllers import PID, ComputedTorque
 from dynid_env.envs.torque_arm import TorqueArmEnv
 from dynid_env.errors import BackendError, InputError
-from dynid_env.experiment import run_experiment
+from dynid_env.experiment.runner import run_experiment
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import NonFiniteError, RecordingError
-from dynid_env.recording import load_foreign_csv
+from dynid_env.experiment.recording import load_foreign_csv
 
 MAPPING_TOML = """
 delimiter = ";"

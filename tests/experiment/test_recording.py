@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import NonFiniteError, RecordingError, ShapeError
-from dynid_env.recording import Recording
+from dynid_env.experiment.recording import Recording
 
 
 def _rec(m=40, n=2, **kw):

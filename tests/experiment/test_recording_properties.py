@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from dynid_env.recording import UNITS, Recording, load_foreign_csv
+from dynid_env.experiment.recording import UNITS, Recording, load_foreign_csv
 
 finite = st.floats(-1e6, 1e6, allow_nan=False, allow_subnormal=False, width=64)
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from dynid_env.identification import resolve_model
-from dynid_env.paper_identification import random_trajectory, simulate_recording
-from dynid_env.robots import load_robot
+from dynid_env.identification.identify import resolve_model
+from dynid_env.paper.identification_study import random_trajectory, simulate_recording
+from dynid_env.model.robots import load_robot
 
 SIGMA2 = np.array([5.0832, 0.0499])
 

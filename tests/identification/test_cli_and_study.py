@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dynid_env.cli import main
-from dynid_env.paper_identification import PAPER_TABLE4, random_trajectory, run_identification_study
+from dynid_env.paper.identification_study import PAPER_TABLE4, random_trajectory, run_identification_study
 
 from identification_helpers import SIGMA2, paper_model, synthetic
 
@@ -82,8 +82,8 @@ def test_study_writes_tables_and_figures(tmp_path):
 
 def test_identify_takes_the_robot_from_the_recording(tmp_path, capsys):
     # a 7-joint recording made by the model itself: no --robot, no --model needed
-    from dynid_env.identification import resolve_model
-    from dynid_env.paper_identification import simulate_recording
+    from dynid_env.identification.identify import resolve_model
+    from dynid_env.paper.identification_study import simulate_recording
 
     base = resolve_model("kuka_iiwa", "base")  # has the robot's limits
     traj = random_trajectory(base.limits, seed=3, period=10.0)
@@ -104,7 +104,7 @@ def test_identify_takes_the_robot_from_the_recording(tmp_path, capsys):
 
 
 def test_the_reference_column_says_truth_only_for_simulated_data(files, tmp_path, capsys):
-    from dynid_env.recording import Recording
+    from dynid_env.experiment.recording import Recording
 
     assert main(["identify", files["ident"], "--sigma2", "5.0832", "0.0499", "-o", str(tmp_path / "a.json")]) == 0
     assert "| truth |" in capsys.readouterr().out  # made by the model itself

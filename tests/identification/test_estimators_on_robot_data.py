@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from dynid_env.identification import build_data, identify
-from dynid_env.processing import ProcessingSettings, process_recording
-from estimators.constrained_wls import ConstrainedWLS
-from estimators.extended_kalman_filter import ExtendedKalmanFilter
-from estimators.recursive_least_squares import RecursiveLeastSquares
-from estimators.weighted_least_squares import WeightedLeastSquares
-from plugins.errors import InfeasibleError, InputError
+from dynid_env.identification.identify import build_data, identify
+from dynid_env.processing.pipeline import ProcessingSettings, process_recording
+from dynid_env.estimators.constrained_wls import ConstrainedWLS
+from dynid_env.estimators.extended_kalman_filter import ExtendedKalmanFilter
+from dynid_env.estimators.recursive_least_squares import RecursiveLeastSquares
+from dynid_env.estimators.weighted_least_squares import WeightedLeastSquares
+from dynid_env.errors import InfeasibleError, InputError
 
 from identification_helpers import SIGMA2, paper_model, synthetic
 
@@ -62,7 +62,7 @@ def test_ekf_classical_input_formulation_runs(pm):
 
 
 def test_ekf_needs_the_time_series(data):
-    from plugins.estimator import IdentificationData
+    from dynid_env.plugins.estimator import IdentificationData
 
     with pytest.raises(InputError, match="time series"):
         ExtendedKalmanFilter().fit(IdentificationData(W=data.W, tau=data.tau, n_dof=2))
@@ -80,7 +80,7 @@ def test_rls_partial_fit_equals_batch_and_forgetting_tracks_a_change(pm, data):
     delta = np.zeros(9)
     delta[3] = 0.2 * pm.dynid_truth[3]
     tau[half:] += W[half:] @ delta
-    from plugins.estimator import IdentificationData
+    from dynid_env.plugins.estimator import IdentificationData
 
     changed = IdentificationData(W=W, tau=tau, Sigma=data.Sigma, n_dof=2, param_names=data.param_names)
     slow = RecursiveLeastSquares().fit(changed)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import InfeasibleError, InputError, RecordingError
-from dynid_env.identification import IdentificationResult, identify
-from dynid_env.model_validation import validate_model
-from dynid_env.noise import characterise_noise
-from dynid_env.processing import ProcessingSettings
+from dynid_env.identification.identify import IdentificationResult, identify
+from dynid_env.validation.torque_validation import validate_model
+from dynid_env.identification.noise import characterise_noise
+from dynid_env.processing.pipeline import ProcessingSettings
 
 from identification_helpers import SIGMA2, paper_model, synthetic
 
@@ -90,7 +90,7 @@ def test_constrained_wls_bounds_and_infeasible(pm, rec):
 
 
 def test_unknown_estimator_and_bad_sigma(pm, rec):
-    from plugins.errors import UnknownPluginError
+    from dynid_env.errors import UnknownPluginError
 
     with pytest.raises(UnknownPluginError, match="wls"):
         identify(rec, pm, PAPER, "wlss")
@@ -101,7 +101,7 @@ def test_unknown_estimator_and_bad_sigma(pm, rec):
 
 
 def test_recording_with_nan_is_rejected(pm, rec):
-    from dynid_env.recording import Recording
+    from dynid_env.experiment.recording import Recording
 
     tau = rec.tau_measured.copy()
     tau[17, 1] = np.nan
@@ -124,7 +124,7 @@ def test_parallel_filtering_removes_the_coulomb_smearing_bias(pm):
 
 
 def test_standard_parameters_are_rejected_with_the_regrouping_named(rec):
-    from dynid_env.identification import resolve_model
+    from dynid_env.identification.identify import resolve_model
     from dynid_env.errors import RankDeficientError
 
     std = resolve_model("planar2", "standard")

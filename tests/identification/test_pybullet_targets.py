@@ -10,11 +10,11 @@ noise; the EKF on the same data within 3 reported std.
 import numpy as np
 import pytest
 
-from dynid_env.design import design_trajectory
-from dynid_env.identification import identify
-from dynid_env.model_validation import validate_model
-from dynid_env.paper_identification import random_trajectory, simulate_recording
-from dynid_env.processing import ProcessingSettings
+from dynid_env.design.optimizer import design_trajectory
+from dynid_env.identification.identify import identify
+from dynid_env.validation.torque_validation import validate_model
+from dynid_env.paper.identification_study import random_trajectory, simulate_recording
+from dynid_env.processing.pipeline import ProcessingSettings
 
 from identification_helpers import SIGMA2, paper_model
 

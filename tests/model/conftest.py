@@ -3,7 +3,7 @@ import os
 import pybullet as p
 import pytest
 
-from dynid_env import compiled_regressor
+from dynid_env.model import compiled_regressor
 
 
 @pytest.fixture

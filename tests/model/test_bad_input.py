@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import DynIdError, ModelError, NonFiniteError, ShapeError, UnknownOptionError, UnsupportedJointError, UrdfError
-from dynid_env.robots import load_robot
-from dynid_env.urdf import MasslessLinkWarning
+from dynid_env.model.robots import load_robot
+from dynid_env.model.urdf import MasslessLinkWarning
 
 INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial>'
 
@@ -45,7 +45,7 @@ def test_unknown_path_and_typo_of_a_builtin():
     with pytest.raises(UrdfError, match="did you mean 'planar2'"):
         load_robot("planar_2")
     with pytest.raises(UrdfError, match="not found"):
-        from dynid_env.urdf import parse_urdf
+        from dynid_env.model.urdf import parse_urdf
 
         parse_urdf("/nonexistent/arm.urdf")
     with pytest.raises(UnknownOptionError, match="did you mean 'tip_link'"):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from dynid_env.base_parameters import compute_base_parameters, random_states
-from dynid_env.robots import load_robot
+from dynid_env.model.base_parameters import compute_base_parameters, random_states
+from dynid_env.model.robots import load_robot
 
 COUNTS = {"planar2": 10, "kuka_iiwa": 57, "franka_panda": 57}
 

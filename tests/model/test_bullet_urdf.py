@@ -8,11 +8,11 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from dynid_env.base_parameters import random_states
-from dynid_env.bullet_urdf import MissingGeometryWarning, load_urdf
+from dynid_env.model.base_parameters import random_states
+from dynid_env.backends.bullet.urdf_loading import MissingGeometryWarning, load_urdf
 from dynid_env.errors import BackendError
-from dynid_env.pybullet_reference import pybullet_inverse_dynamics, rigid_body_theta
-from dynid_env.robots import load_robot
+from dynid_env.backends.bullet.reference import pybullet_inverse_dynamics, rigid_body_theta
+from dynid_env.model.robots import load_robot
 
 from conftest import REVOLUTE_PRISMATIC_CONTINUOUS
 

@@ -10,10 +10,10 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from dynid_env import compiled_regressor
-from dynid_env.base_parameters import random_states
-from dynid_env.regressor import standard_regressor
-from dynid_env.robots import load_robot
+from dynid_env.model import compiled_regressor
+from dynid_env.model.base_parameters import random_states
+from dynid_env.model.regressor import standard_regressor
+from dynid_env.model.robots import load_robot
 
 
 def _model(name, rp_urdf):

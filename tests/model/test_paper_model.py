@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import InputError, ShapeError
-from dynid_env.paper_model import Planar2PaperModel
-from dynid_env.robots import load_robot
+from dynid_env.model.planar2_paper import Planar2PaperModel
+from dynid_env.model.robots import load_robot
 
 
 def test_paper_model_equals_rigid_body_model_on_planar2():

@@ -13,10 +13,10 @@ import numpy as np
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from dynid_env import compiled_regressor
-from dynid_env.pybullet_reference import pybullet_inverse_dynamics, rigid_body_theta
-from dynid_env.regressor import standard_regressor
-from dynid_env.robots import load_robot
+from dynid_env.model import compiled_regressor
+from dynid_env.backends.bullet.reference import pybullet_inverse_dynamics, rigid_body_theta
+from dynid_env.model.regressor import standard_regressor
+from dynid_env.model.robots import load_robot
 
 coord = st.floats(-0.4, 0.4, allow_nan=False)
 angle = st.floats(-np.pi, np.pi, allow_nan=False)

@@ -5,10 +5,10 @@ import warnings
 import numpy as np
 import pytest
 
-from dynid_env.base_parameters import random_states
-from dynid_env.pybullet_reference import compare_with_pybullet, pybullet_inverse_dynamics, rigid_body_theta
-from dynid_env.robots import load_robot
-from dynid_env.urdf import InertiaWarning
+from dynid_env.model.base_parameters import random_states
+from dynid_env.backends.bullet.reference import compare_with_pybullet, pybullet_inverse_dynamics, rigid_body_theta
+from dynid_env.model.robots import load_robot
+from dynid_env.model.urdf import InertiaWarning
 
 
 @pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "franka_panda"])
@@ -75,7 +75,7 @@ def test_prismatic_joint_against_pybullet(bullet, rp_urdf, regressor_code):
 @pytest.mark.parametrize("name", ["planar2", "kuka_iiwa", "prismatic"])
 def test_small_batch_path_equals_the_vectorised_one(name, tmp_path):
     # model.regressor takes a float path for a few samples (controllers, per-step rewards)
-    from dynid_env.regressor import small_batch_regressor, standard_regressor
+    from dynid_env.model.regressor import small_batch_regressor, standard_regressor
 
     if name == "prismatic":
         urdf = tmp_path / "p.urdf"

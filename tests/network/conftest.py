@@ -11,8 +11,8 @@ import threading
 
 import pytest
 
-from dynid_env.network import protocol as P
-from dynid_env.network.server import RobotServer
+from dynid_env.backends.network import protocol as P
+from dynid_env.backends.network.server import RobotServer
 
 
 @pytest.fixture

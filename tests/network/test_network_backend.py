@@ -23,12 +23,12 @@ from dynid_env.errors import (
     ShapeError,
     UnknownOptionError,
 )
-from dynid_env.network import protocol as P
-from dynid_env.network.backend import NetworkBackend, parse_address
-from dynid_env.network.lossy_link import LossyLink
-from dynid_env.network.server import RobotServer
-from plugins.backend import Status
-from plugins.checks_backend import check_backend
+from dynid_env.backends.network import protocol as P
+from dynid_env.backends.network.backend import NetworkBackend, parse_address
+from dynid_env.backends.network.lossy_link import LossyLink
+from dynid_env.backends.network.server import RobotServer
+from dynid_env.plugins.backend import Status
+from dynid_env.plugins.checks_backend import check_backend
 
 Q0 = [0.3, -0.4]
 
@@ -340,7 +340,7 @@ def test_server_process_killed_mid_trajectory():
     import sys
     import threading
 
-    proc = subprocess.Popen([sys.executable, "-m", "dynid_env.network.server", "--port", "0"],
+    proc = subprocess.Popen([sys.executable, "-m", "dynid_env.backends.network.server", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     # A reader thread + queue.get(timeout) bound the wait: a server that never
     # prints cannot hang the test (select() would miss lines already buffered).

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import plugins
-import plugins.registry
+import dynid_env.plugins
+import dynid_env.plugins.registry
 from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.envs.torque_arm import TorqueArmEnv
-from dynid_env.network.backend import NetworkBackend
-from dynid_env.robots import load_robot
-from plugins import PluginHost, hookimpl
+from dynid_env.backends.network.backend import NetworkBackend
+from dynid_env.model.robots import load_robot
+from dynid_env.plugins import PluginHost, hookimpl
 
 
 def episode(env, n_steps=100):
@@ -45,7 +45,7 @@ def test_env_finds_the_network_backend_by_name(server, monkeypatch):
 
     host = PluginHost(entry_points=[])
     host.register(NetworkPlugin(), name="network")
-    monkeypatch.setattr(plugins.registry, "_default_host", host)
+    monkeypatch.setattr(dynid_env.plugins.registry, "_default_host", host)
     env = TorqueArmEnv(backend="network", backend_options={"address": f"127.0.0.1:{server.address[1]}"})
     try:
         # a real robot is supervised by default: the supervisor wraps the network backend

@@ -9,10 +9,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dynid_env.errors import BackendError
-from dynid_env.network import protocol as P
-from dynid_env.network.backend import NetworkBackend
-from dynid_env.network.server import RobotServer
-from plugins.backend import Backend, BackendState
+from dynid_env.backends.network import protocol as P
+from dynid_env.backends.network.backend import NetworkBackend
+from dynid_env.backends.network.server import RobotServer
+from dynid_env.plugins.backend import Backend, BackendState
 
 
 class Still(Backend):

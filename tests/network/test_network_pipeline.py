@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
-from dynid_env.controllers import ComputedTorque
-from dynid_env.design import design_trajectory
-from dynid_env.experiment import run_experiment
-from dynid_env.identification import identify, resolve_model
-from dynid_env.model_validation import validate_model
-from dynid_env.network.backend import NetworkBackend
-from dynid_env.network.server import RobotServer
-from dynid_env.processing import ProcessingSettings
-from dynid_env.robots import load_robot
-from dynid_env.trajectory import TrajectoryLimits
+from dynid_env.experiment.controllers import ComputedTorque
+from dynid_env.design.optimizer import design_trajectory
+from dynid_env.experiment.runner import run_experiment
+from dynid_env.identification.identify import identify, resolve_model
+from dynid_env.validation.torque_validation import validate_model
+from dynid_env.backends.network.backend import NetworkBackend
+from dynid_env.backends.network.server import RobotServer
+from dynid_env.processing.pipeline import ProcessingSettings
+from dynid_env.model.robots import load_robot
+from dynid_env.trajectory.fourier import TrajectoryLimits
 
 PERIOD = 4.0
 NOISE = (0.5, 0.05)  # torque-sensor noise std (N*m)

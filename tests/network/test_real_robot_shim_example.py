@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from dynid_env.errors import BackendError
-from dynid_env.network import protocol as P
-from dynid_env.network.backend import NetworkBackend
-from plugins.backend import Status
-from plugins.checks_backend import check_backend
+from dynid_env.backends.network import protocol as P
+from dynid_env.backends.network.backend import NetworkBackend
+from dynid_env.plugins.backend import Status
+from dynid_env.plugins.checks_backend import check_backend
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "examples" / "real_robot_shim.py"
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dynid_env.errors import ProtocolError
-from dynid_env.network import protocol as P
+from dynid_env.backends.network import protocol as P
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 

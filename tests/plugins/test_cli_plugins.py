@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-import plugins
+import dynid_env.plugins
 from dynid_env.cli import main
-from plugins import PluginHost
+from dynid_env.plugins import PluginHost
 
 
 @pytest.fixture
@@ -19,7 +19,7 @@ def host(fake_dist, unique, plugin_source, monkeypatch):
                      {good: plugin_source("aopt", estimators=("irls",))})
     eps += fake_dist("acme-broken", "0.2", {"broken": bad}, {bad: "raise ImportError('needs libfoo')\n"})
     made = PluginHost(entry_points=eps, autoload=True)
-    monkeypatch.setattr(plugins, "get_host", lambda: made)
+    monkeypatch.setattr(dynid_env.plugins, "get_host", lambda: made)
     return made
 
 
@@ -42,7 +42,7 @@ def test_lists_each_plugin_with_its_provider_and_the_failures(host, capsys):
 def test_strict_exit_status(host, capsys, monkeypatch):
     assert main(["plugins", "--strict"]) == 1
     clean = PluginHost(entry_points=[])
-    monkeypatch.setattr(plugins, "get_host", lambda: clean)
+    monkeypatch.setattr(dynid_env.plugins, "get_host", lambda: clean)
     assert main(["plugins", "--strict"]) == 0
     assert "criteria (0):" in capsys.readouterr().out
 
@@ -75,7 +75,7 @@ def test_skipped_third_party_plugins_are_listed(fake_dist, unique, plugin_source
     eps = fake_dist("acme-dynid", "0.3.1", {"acme": mod}, {mod: plugin_source("aopt")})
     monkeypatch.setenv("DYNID_DISABLE_PLUGIN_AUTOLOAD", "1")
     made = PluginHost(entry_points=eps)
-    monkeypatch.setattr(plugins, "get_host", lambda: made)
+    monkeypatch.setattr(dynid_env.plugins, "get_host", lambda: made)
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out
     assert "third-party autoload off" in out

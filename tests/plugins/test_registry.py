@@ -12,16 +12,16 @@ import sys
 
 import pytest
 
-import plugins
-from plugins import (
+import dynid_env.plugins
+from dynid_env.plugins import (
     DuplicatePluginError,
     PluginHost,
     PluginLoadError,
     UnknownPluginError,
     hookimpl,
 )
-from plugins.errors import InputError
-from plugins.registry import autoload_enabled
+from dynid_env.errors import InputError
+from dynid_env.plugins.registry import autoload_enabled
 
 
 class Cond:
@@ -53,11 +53,16 @@ class TwoCriteria:
 
 
 # -- laziness ------------------------------------------------------------------------
-def test_import_of_plugins_is_light():
-    code = ("import sys, plugins; "
-            "heavy = [m for m in ('numpy', 'scipy', 'pybullet', 'criteria', 'estimators', 'dynid_env') "
-            "if m in sys.modules]; print(heavy)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+def test_import_of_plugins_is_light(tmp_path):
+    # from a folder with its own plugins/ and criteria/ packages (a user's project): the import
+    # root is dynid_env, so those folders are neither imported nor in the way
+    for own in ("plugins", "criteria"):
+        (tmp_path / own).mkdir()
+        (tmp_path / own / "__init__.py").write_text("raise ImportError('the user folder was imported')\n")
+    code = ("import sys, dynid_env.plugins; "
+            "heavy = [m for m in ('numpy', 'scipy', 'pybullet', 'gymnasium', 'plugins', 'criteria', "
+            "'dynid_env.criteria', 'dynid_env.estimators', 'dynid_env.model') if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path)
     assert out.stdout.strip() == "[]"
 
 
@@ -207,7 +212,7 @@ def test_entry_point_pointing_to_missing_attribute(fake_dist, unique):
 def test_hook_that_raises_spares_the_plugins_other_hooks(fake_dist, unique):
     mod = unique("raises")
     src = """
-        from plugins import hookimpl
+        from dynid_env.plugins import hookimpl
 
         class Est:
             name = "est"
@@ -233,7 +238,7 @@ def test_hook_that_raises_spares_the_plugins_other_hooks(fake_dist, unique):
 def test_bad_contributions_are_reported_and_good_ones_kept(fake_dist, unique):
     mod = unique("badcontrib")
     src = """
-        from plugins import hookimpl
+        from dynid_env.plugins import hookimpl
 
         class Good:
             name = "good"
@@ -267,13 +272,13 @@ def test_bad_contributions_are_reported_and_good_ones_kept(fake_dist, unique):
 def test_unknown_hook_or_bad_signature_from_entry_point_is_a_failure(fake_dist, unique):
     typo, sig = unique("typo"), unique("sig")
     eps = fake_dist("acme-typo", "1.0", {"t": typo}, {typo: """
-        from plugins import hookimpl
+        from dynid_env.plugins import hookimpl
         @hookimpl
         def dynid_add_estimator():
             return []
     """})
     eps += fake_dist("acme-sig", "1.0", {"s": sig}, {sig: """
-        from plugins import hookimpl
+        from dynid_env.plugins import hookimpl
         @hookimpl
         def dynid_add_backends(robot):
             return []
@@ -376,9 +381,9 @@ def test_registry_by_kind_name():
 
 # -- default host ----------------------------------------------------------------------------
 def test_get_host_is_process_wide_and_lazy(monkeypatch):
-    monkeypatch.setattr(plugins.registry, "_default_host", None)
-    host = plugins.get_host()
-    assert isinstance(host, PluginHost) and plugins.get_host() is host
+    monkeypatch.setattr(dynid_env.plugins.registry, "_default_host", None)
+    host = dynid_env.plugins.get_host()
+    assert isinstance(host, PluginHost) and dynid_env.plugins.get_host() is host
     assert not host.loaded
 
 
@@ -387,5 +392,5 @@ def test_installed_entry_points_are_the_declared_builtins():
     # (whether their modules exist yet is other tests' business).
     eps = {ep.name: ep.value for ep in importlib.metadata.entry_points(group="dynid")
            if ep.dist is not None and ep.dist.name == "dynid-env"}
-    assert eps == {"criteria": "criteria._plugin", "estimators": "estimators._plugin",
+    assert eps == {"criteria": "dynid_env.criteria._plugin", "estimators": "dynid_env.estimators._plugin",
                    "backends": "dynid_env.backends._plugin"}

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dynid_env.errors import InputError, RecordingError, UnknownOptionError
-from dynid_env.processing import (
+from dynid_env.processing.pipeline import (
     ProcessingSettings, differentiate_fft, differentiate_numerical, lowpass, period_average, process,
 )
 

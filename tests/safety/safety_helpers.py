@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from dynid_env.network import protocol as P
-from dynid_env.trajectory import FourierTrajectory
-from plugins.backend import Backend, BackendState
+from dynid_env.backends.network import protocol as P
+from dynid_env.trajectory.fourier import FourierTrajectory
+from dynid_env.plugins.backend import Backend, BackendState
 
 
 class Spy(Backend):

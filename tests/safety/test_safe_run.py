@@ -7,13 +7,13 @@ import pytest
 from safety_helpers import Spy, excitation
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
-from dynid_env.controllers import ComputedTorque
+from dynid_env.experiment.controllers import ComputedTorque
 from dynid_env.errors import InputError, SafetyStop, UnknownOptionError
-from dynid_env.recording import Recording
-from dynid_env.robots import load_robot
-from dynid_env.safe_run import run_supervised, stop_summary
-from dynid_env.safety import SafetySupervisor
-from plugins.backend import BackendState, Status
+from dynid_env.experiment.recording import Recording
+from dynid_env.model.robots import load_robot
+from dynid_env.experiment.supervised_run import run_supervised, stop_summary
+from dynid_env.experiment.safety import SafetySupervisor
+from dynid_env.plugins.backend import BackendState, Status
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_a_complete_run_is_saved_complete(planar2, traj, tmp_path, suffix):
 
 
 def test_the_supervised_run_equals_the_unsupervised_one(planar2, traj):
-    from dynid_env.experiment import run_experiment
+    from dynid_env.experiment.runner import run_experiment
 
     direct = run_experiment(PyBulletBackend(model=planar2, torque_noise_std=[0.2, 0.02]), traj, periods=1, seed=5)
     guarded = run_supervised(PyBulletBackend(model=planar2, torque_noise_std=[0.2, 0.02]), traj, periods=1, seed=5)

@@ -11,8 +11,8 @@ from gymnasium.utils.env_checker import check_env
 from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.envs.torque_arm import TorqueArmEnv
 from dynid_env.errors import SafetyStop
-from dynid_env.robots import load_robot
-from dynid_env.safety import SafetySupervisor
+from dynid_env.model.robots import load_robot
+from dynid_env.experiment.safety import SafetySupervisor
 
 
 @pytest.fixture(scope="module")

@@ -13,15 +13,15 @@ from hypothesis import strategies as st
 from safety_helpers import ScriptedController, bounded, excitation
 
 from dynid_env.errors import SafetyStop
-from dynid_env.network import protocol as P
-from dynid_env.network.backend import NetworkBackend
-from dynid_env.network.lossy_link import LossyLink
-from dynid_env.network.server import RobotServer
-from dynid_env.recording import Recording
-from dynid_env.robots import load_robot
-from dynid_env.safe_run import run_supervised
-from dynid_env.safety import SafetySupervisor
-from dynid_env.trajectory import TrajectoryLimits
+from dynid_env.backends.network import protocol as P
+from dynid_env.backends.network.backend import NetworkBackend
+from dynid_env.backends.network.lossy_link import LossyLink
+from dynid_env.backends.network.server import RobotServer
+from dynid_env.experiment.recording import Recording
+from dynid_env.model.robots import load_robot
+from dynid_env.experiment.supervised_run import run_supervised
+from dynid_env.experiment.safety import SafetySupervisor
+from dynid_env.trajectory.fourier import TrajectoryLimits
 
 
 @pytest.fixture(scope="module")

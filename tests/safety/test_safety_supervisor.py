@@ -14,11 +14,11 @@ from dynid_env.backends.fake_backend import FakeBackend
 from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.errors import (BackendError, BackendTimeoutError, InputError, ProtocolError, SafetyStop,
                               UnknownOptionError, UnsafeCommandError)
-from dynid_env.robots import load_robot
-from dynid_env.safety import STOP_REASONS, SafetySupervisor
-from dynid_env.trajectory import TrajectoryLimits
-from plugins.backend import BackendState, Status
-from plugins.checks_backend import check_backend
+from dynid_env.model.robots import load_robot
+from dynid_env.experiment.safety import STOP_REASONS, SafetySupervisor
+from dynid_env.trajectory.fourier import TrajectoryLimits
+from dynid_env.plugins.backend import BackendState, Status
+from dynid_env.plugins.checks_backend import check_backend
 
 LIMITS = TrajectoryLimits.symmetric(2, 1.0, 2.0, 50.0)
 

@@ -12,11 +12,11 @@ from safety_helpers import Spy, excitation, single_harmonic
 
 from dynid_env.backends.fake_backend import FakeBackend
 from dynid_env.errors import InputError, SafetyStop
-from dynid_env.pybullet_reference import pybullet_inverse_dynamics
-from dynid_env.robots import load_robot
-from dynid_env.safe_run import run_supervised
-from dynid_env.safety import SafetySupervisor, check_trajectory
-from dynid_env.trajectory import TrajectoryLimits
+from dynid_env.backends.bullet.reference import pybullet_inverse_dynamics
+from dynid_env.model.robots import load_robot
+from dynid_env.experiment.supervised_run import run_supervised
+from dynid_env.experiment.safety import SafetySupervisor, check_trajectory
+from dynid_env.trajectory.fourier import TrajectoryLimits
 
 
 @pytest.fixture(scope="module")

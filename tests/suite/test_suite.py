@@ -75,9 +75,9 @@ def test_any_executor_gives_the_same_results(reference, tmp_path):
 @pytest.fixture
 def broken_plugins(monkeypatch):
     """A plugin host with two estimators that fail at run time: one raises, one returns NaN."""
-    import plugins
-    from plugins import PluginHost, hookimpl
-    from plugins.estimator import Estimator
+    import dynid_env.plugins
+    from dynid_env.plugins import PluginHost, hookimpl
+    from dynid_env.plugins.estimator import Estimator
 
     class Broken(Estimator):
         name = "broken"
@@ -99,7 +99,7 @@ def broken_plugins(monkeypatch):
 
     host = PluginHost()
     host.register(Extra(), name="test-extra")
-    monkeypatch.setattr(plugins, "get_host", lambda: host)
+    monkeypatch.setattr(dynid_env.plugins, "get_host", lambda: host)
     return host
 
 

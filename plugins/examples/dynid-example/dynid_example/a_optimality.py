@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.criterion import Criterion
-from plugins.errors import InputError
+from dynid_env.plugins.criterion import Criterion
+from dynid_env.errors import InputError
 
 
 def _weighted(W, Sigma):
@@ -43,13 +43,14 @@ class AOptimality(Criterion):
             raise InputError(f"a_opt: expected a finite 2-D W, got shape {W.shape}")
         SW = _weighted(W, Sigma)
         A = W.T @ SW
-        try:
-            L = np.linalg.cholesky(A)
-        except np.linalg.LinAlgError:
+        A = 0.5 * (A + A.T)
+        # Rank check before any inverse: eigvalsh never raises on a finite symmetric matrix, so an
+        # exactly singular A gives +inf on every machine's floating point (Cholesky of a singular
+        # matrix may succeed on one BLAS and fail on another).
+        lam, V = np.linalg.eigh(A)
+        if not lam.size or lam[0] <= max(A.shape) * np.finfo(float).eps * lam[-1] or lam[-1] <= 0:
             return None
-        Ainv = np.linalg.inv(A)
-        if np.min(np.diag(L)) <= 1e-12 * np.max(np.diag(L)):
-            return None
+        Ainv = (V / lam) @ V.T
         return SW, Ainv
 
     def evaluate(self, W, *, Sigma=None) -> float:

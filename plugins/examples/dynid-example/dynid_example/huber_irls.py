@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from plugins.errors import InputError
-from plugins.estimator import Estimator
+from dynid_env.errors import InputError
+from dynid_env.plugins.estimator import Estimator
 
 
 class HuberIRLS(Estimator):

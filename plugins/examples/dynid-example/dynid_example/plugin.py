@@ -1,6 +1,6 @@
 """The module named by the ``dynid`` entry point: it only lists what it contributes."""
 
-from plugins import hookimpl
+from dynid_env.plugins import hookimpl
 
 from .a_optimality import AOptimality
 from .huber_irls import HuberIRLS

@@ -3,8 +3,8 @@
 import numpy as np
 
 from dynid_example import AOptimality, HuberIRLS
-from plugins.checks_estimator import check_estimator
-from plugins.estimator import IdentificationData
+from dynid_env.plugins.checks_estimator import check_estimator
+from dynid_env.plugins.estimator import IdentificationData
 
 
 def test_huber_irls_conforms():
@@ -12,7 +12,7 @@ def test_huber_irls_conforms():
 
 
 def test_a_optimality_conforms():
-    from plugins.checks_criterion import check_criterion
+    from dynid_env.plugins.checks_criterion import check_criterion
 
     check_criterion(AOptimality)
 

@@ -1,0 +1,1 @@
+"""Stage 3, excitation design: the constrained optimisation of a trajectory for a criterion plugin."""

@@ -1,0 +1,290 @@
+"""The excitation-design problem as linear algebra: variables, W(z), dW/dz, limit rows.
+
+Decision variables
+------------------
+Per joint the Fourier coefficients ``c_j`` (length ``2N+1``) must satisfy the
+three boundary equalities ``E c_j = 0`` (q = dq = ddq = 0 at t0, see
+:func:`~dynid_env.trajectory.fourier.boundary_matrix`).  They are eliminated
+analytically: ``c_j = Z_j z_j`` with ``Z_j`` a basis of the null space of ``E``
+(``2N-2`` columns), so every iterate meets the boundary conditions to rounding
+error and the optimizer sees only ``n_dof*(2N-2)`` free variables.  The
+columns of ``Z_j`` are scaled so that a unit step in any ``z`` moves the joint
+by at most its limits, which keeps the problem well conditioned.
+
+Samples are linear in ``z``: ``q[:, j] = Pq_j @ z_j`` (likewise dq, ddq), so the
+limits are the linear rows ``L_k,j z_j <= bound`` and the chain rule for any
+function of ``W`` needs only the state derivatives of the regressor,
+``dY/dq_j, dY/ddq_j, dY/dddq_j`` at each sample (taken by complex step, the
+regressor being complex-safe with ``sign_eps > 0``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from dynid_env.errors import InfeasibleError, InputError, ShapeError
+from dynid_env.trajectory.fourier import FourierTrajectory, TrajectoryLimits, boundary_matrix, fourier_basis, time_grid
+
+__all__ = ["DesignProblem"]
+
+_KINDS = ("position", "velocity", "acceleration")
+
+
+class DesignProblem:
+    """Grid, bases and limit rows of one design setting.
+
+    Parameters
+    ----------
+    model : linear-in-parameters model
+        ``n_dof``, ``n_params``, ``regressor(q, dq, ddq, *, sign_eps)`` -> (M, n_dof, N_b).
+    limits : TrajectoryLimits or an object with lower/upper/velocity/acceleration
+    n_harmonics, period, rate : Fourier series and sampling grid (``M = round(T*rate)``).
+    Sigma : None, per-joint variances (n_dof,), per-row variances (M*n_dof,) or a matrix.
+    """
+
+    def __init__(self, model, limits, *, n_harmonics: int = 5, period: float = 20.0, rate: float = 100.0,
+                 Sigma=None, fine_factor: int = 10):
+        self.model = model
+        self.n_dof = int(model.n_dof)
+        self.n_params = int(model.n_params)
+        self.n_harmonics = int(n_harmonics)
+        self.period = float(period)
+        self.rate = float(rate)
+        if not isinstance(limits, TrajectoryLimits):
+            limits = TrajectoryLimits.from_model(limits)
+        if limits.n_dof != self.n_dof:
+            raise ShapeError(f"expected limits for {self.n_dof} joints, got {limits.n_dof}")
+        self.limits = limits
+        self.t = time_grid(self.period, self.rate)
+        self.t_fine = time_grid(self.period, self.rate, oversample=fine_factor)
+        self.n_samples = self.t.shape[0]
+        self._check_feasible_setting()
+        self.Sigma = self._expand_sigma(Sigma)
+
+        E = boundary_matrix(self.n_harmonics, self.period)
+        Z0 = scipy.linalg.null_space(E)  # (2N+1, 2N-2), orthonormal
+        bq, bdq, bddq = fourier_basis(self.t, self.n_harmonics, self.period)
+        fq, fdq, fddq = fourier_basis(self.t_fine, self.n_harmonics, self.period)
+        self.Z, self.P, self.P_fine = [], [], []
+        for j in range(self.n_dof):
+            bound = np.array([max(abs(limits.lower[j]), abs(limits.upper[j])), limits.velocity[j],
+                              limits.acceleration[j]])
+            bound = np.where(np.isfinite(bound), bound, 1.0)
+            peak = np.stack([np.abs(B @ Z0).max(axis=0) for B in (fq, fdq, fddq)])  # (3, nz)
+            scale = (peak / bound[:, None]).max(axis=0)
+            Zj = Z0 / scale
+            self.Z.append(Zj)
+            self.P.append(tuple(B @ Zj for B in (bq, bdq, bddq)))
+            self.P_fine.append(tuple(B @ Zj for B in (fq, fdq, fddq)))
+        self.nz_joint = Z0.shape[1]
+        self.n_z = self.n_dof * self.nz_joint
+        self.stride = 1
+        self.weight = 1.0
+
+    def view(self, stride: int) -> "DesignProblem":
+        """The same problem on every ``stride``-th grid sample, rows weighted by ``sqrt(stride)``.
+
+        ``W_view^T W_view`` is then a quadrature of the full ``W^T W`` (same scale),
+        so every criterion keeps its meaning (cond, F2 and its omega2 alike) while
+        each evaluation costs ``1/stride``.  Used for the search stages; limits and
+        the final polish stay on the full grid.
+        """
+        import copy
+
+        stride = int(stride)
+        if stride == 1:
+            return self
+        if self.Sigma is not None and self.Sigma.ndim == 2:
+            raise InputError("a grid view needs a diagonal Sigma (per-row variances)")
+        v = copy.copy(self)
+        v.stride = stride
+        v.weight = float(np.sqrt(stride))
+        v.P = [tuple(P[::stride] for P in Pj) for Pj in self.P]
+        v.t = self.t[::stride]
+        if self.Sigma is not None:
+            v.Sigma = self.Sigma.reshape(self.n_samples, self.n_dof)[::stride].reshape(-1)
+        return v
+
+    # -- setting checks ------------------------------------------------------------------
+    def _check_feasible_setting(self) -> None:
+        lim = self.limits
+        bad = np.flatnonzero((lim.lower > 0) | (lim.upper < 0))
+        if bad.size:
+            j = bad[0]
+            raise InfeasibleError(
+                f"position limit of joint {j + 1} [{lim.lower[j]:g}, {lim.upper[j]:g}] excludes 0, but the "
+                f"boundary constraint q(t0) = 0 requires it; shift the joint offset or widen the limit")
+        if self.n_harmonics < 2:
+            raise InfeasibleError(
+                f"too few harmonics: with N = {self.n_harmonics} the 3 boundary equalities q = dq = ddq = 0 "
+                f"leave 2N-2 = {2 * self.n_harmonics - 2} free coefficients per joint; use N >= 2 "
+                f"(and enough for the {self.n_params} parameters)")
+        if self.n_samples * self.n_dof < self.n_params:
+            raise InfeasibleError(
+                f"too few samples: M*n_dof = {self.n_samples}*{self.n_dof} < {self.n_params} parameters; "
+                f"raise the sampling rate or the period")
+        if self.n_dof * (2 * self.n_harmonics - 2) < 1:
+            raise InfeasibleError("no free trajectory coefficient after the boundary equalities")
+
+    def _expand_sigma(self, Sigma):
+        if Sigma is None:
+            return None
+        S = np.asarray(Sigma, dtype=float)
+        rows = self.n_samples * self.n_dof
+        if S.ndim == 1 and S.shape[0] == self.n_dof:
+            S = np.tile(S, self.n_samples)
+        if S.ndim == 1 and S.shape[0] != rows:
+            raise ShapeError(f"expected Sigma of shape ({self.n_dof},) per joint or ({rows},) per row, got {S.shape}")
+        if S.ndim == 2 and S.shape != (rows, rows):
+            raise ShapeError(f"expected Sigma of shape ({rows}, {rows}), got {S.shape}")
+        if S.ndim not in (1, 2):
+            raise ShapeError(f"expected Sigma 1-D or 2-D, got shape {S.shape}")
+        if S.ndim == 1 and not (np.isfinite(S).all() and (S > 0).all()):
+            raise InputError("expected Sigma variances to be finite and > 0")
+        return S
+
+    # -- limit rows ----------------------------------------------------------------------
+    def max_feasible_scale(self, z) -> float:
+        """Largest ``s`` with ``s z`` within the limits on the fine grid.
+
+        The feasible set is convex and contains 0 (the boundary conditions put
+        q = 0 inside the limits), so every ``s' <= s`` is feasible too.
+        """
+        worst = 0.0
+        for (j, k, sgn, bnd) in self.limit_signals():
+            v = sgn * (self.P_fine[j][k] @ z[j * self.nz_joint:(j + 1) * self.nz_joint])
+            top = float(v.max())
+            if top > 0:
+                worst = max(worst, np.inf if bnd <= 0 else top / bnd)
+        return np.inf if worst == 0 else 1.0 / worst
+
+    def certified_scale(self, z) -> float:
+        """Largest ``s`` with ``s z`` within the limits at *every instant*, not only on the fine grid.
+
+        Between two fine-grid samples (spacing ``h``) a signal can rise above its
+        nearest sample by at most ``h**2 / 8 * max|s''|``, and a Fourier signal's
+        ``max|s''|`` is at most the sum of its harmonics' amplitudes times
+        ``(l omega_f)**2``.  Adding that margin to each fine-grid peak gives a
+        bound that holds between samples too -- so any later check, at any rate
+        (``dynid collect`` checks every millisecond), passes.
+        """
+        h = self.period / self.t_fine.shape[0]
+        wl = 2.0 * np.pi / self.period * np.arange(1, self.n_harmonics + 1)
+        zs = np.asarray(z, dtype=float).reshape(self.n_dof, self.nz_joint)
+        worst = 0.0
+        for (j, k, sgn, bnd) in self.limit_signals():
+            c = self.Z[j] @ zs[j]  # [a_1..a_N, b_1..b_N, q0] (q = sum a/(l w) sin - b/(l w) cos + q0)
+            amplitude = np.hypot(c[:self.n_harmonics], c[self.n_harmonics:2 * self.n_harmonics])
+            curvature = float(np.sum(wl ** (k + 1) * amplitude))  # bound on |d^2/dt^2| of q, dq or ddq
+            top = float((sgn * (self.P_fine[j][k] @ zs[j])).max()) + h * h / 8.0 * curvature
+            if top > 0:
+                worst = max(worst, np.inf if bnd <= 0 else top / bnd)
+        return np.inf if worst == 0 else 1.0 / worst
+
+    def limit_signals(self):
+        """``(joint, kind, sign, bound)`` of every finite one-sided limit: ``sign * s_kind,j(t) <= bound``."""
+        lim = self.limits
+        out = []
+        for j in range(self.n_dof):
+            up = (lim.upper[j], lim.velocity[j], lim.acceleration[j])
+            lo = (-lim.lower[j], lim.velocity[j], lim.acceleration[j])
+            for k in range(3):
+                for sgn, bnd in ((1.0, up[k]), (-1.0, lo[k])):
+                    if np.isfinite(bnd):
+                        out.append((j, k, sgn, float(bnd)))
+        return out
+
+    # -- states, W and its derivatives -----------------------------------------------------
+    def states(self, z, fine: bool = False):
+        """``q, dq, ddq`` each of shape (M, n_dof) on the grid (or the fine grid)."""
+        P = self.P_fine if fine else self.P
+        zs = np.asarray(z).reshape(self.n_dof, self.nz_joint)
+        return tuple(np.column_stack([P[j][k] @ zs[j] for j in range(self.n_dof)]) for k in range(3))
+
+    def coefficients(self, z) -> np.ndarray:
+        """Flat Fourier coefficient vector ``x`` (joint-major, see :class:`FourierTrajectory`)."""
+        zs = np.asarray(z).reshape(self.n_dof, self.nz_joint)
+        return np.concatenate([self.Z[j] @ zs[j] for j in range(self.n_dof)])
+
+    def trajectory(self, z) -> FourierTrajectory:
+        return FourierTrajectory.from_vector(self.coefficients(z), self.n_dof, self.n_harmonics, self.period)
+
+    def z_from_trajectory(self, traj: FourierTrajectory) -> np.ndarray:
+        """Inverse of :meth:`coefficients` for a trajectory meeting the boundary conditions."""
+        c = traj.to_vector().reshape(self.n_dof, -1)
+        return np.concatenate([np.linalg.lstsq(self.Z[j], c[j], rcond=None)[0] for j in range(self.n_dof)])
+
+    def observation_matrix(self, z, *, sign_eps: float = 0.0) -> np.ndarray:
+        """``W(z)`` of shape (M*n_dof, N_b), sample-major; ``sign_eps = 0`` is the exact model."""
+        q, dq, ddq = self.states(z)
+        Y = self.model.regressor(q, dq, ddq, sign_eps=sign_eps)
+        W = Y.reshape(-1, Y.shape[-1])
+        return W * self.weight if self.stride > 1 else W
+
+    def linearize(self, z, *, sign_eps: float):
+        """``W(z)`` and the state derivatives ``D`` of shape (3*n_dof, M, n_dof, N_b).
+
+        ``D[k*n_dof + j]`` is ``dY/ds_j`` for state ``s = (q, dq, ddq)[k]`` at each
+        sample (see :mod:`dynid_env.model.regressor_derivatives`).
+        """
+        from dynid_env.model.regressor_derivatives import regressor_state_derivatives
+
+        Y, D = regressor_state_derivatives(self.model, *self.states(z), sign_eps=sign_eps)
+        W = Y.reshape(-1, Y.shape[-1])
+        if self.stride > 1:
+            return W * self.weight, D * self.weight
+        return W, D
+
+    def pullback(self, G, D) -> np.ndarray:
+        """Chain rule: ``dF/dz`` (n_z,) from ``G = dF/dW`` (shape of W) and ``D`` of :meth:`linearize`."""
+        G3 = np.asarray(G).reshape((1,) + D.shape[1:])
+        return self._to_z(self._dense_h(G3, D))[0]
+
+    @staticmethod
+    def _dense_h(G, D):
+        """``h[b, s, k] = sum_{r,c} D[s,k,r,c] G[b,k,r,c]`` (elementwise; the blocks are small)."""
+        s, m = D.shape[:2]
+        Dm = D.reshape(s, m, -1)
+        return np.stack([(Dm * g.reshape(1, m, -1)).sum(axis=2) for g in G])
+
+    def pullback_rows(self, J, D) -> np.ndarray:
+        """``dg_i/dz`` for a stack of ``dg_i/dW``: dense ``(n, *W.shape)``, a
+        :class:`~dynid_env.plugins.criterion.RankOneRows` or a list of those; returns (n_rows, n_z)."""
+        from dynid_env.plugins.criterion import RankOneRows
+
+        if isinstance(J, (list, tuple)):
+            parts = [self.pullback_rows(b, D) for b in J]
+            return np.vstack(parts) if parts else np.zeros((0, self.n_z))
+        shape = D.shape[1:]  # (M, n, N_b)
+        if isinstance(J, RankOneRows):
+            L = J.left.reshape((-1,) + shape[:2])                    # (u, M, n)
+            R = J.right                                              # (u, N_b)
+            s3, m, n, nb = D.shape
+            DR = (D.reshape(-1, nb) @ R.T).reshape(s3, m, n, R.shape[0])  # (3n, M, n, u): one BLAS call
+            Lt = np.ascontiguousarray(L.transpose(1, 2, 0))          # (M, n, u)
+            h = DR[:, :, 0, :] * Lt[None, :, 0, :]
+            for r in range(1, n):
+                h += DR[:, :, r, :] * Lt[None, :, r, :]
+            unique = self._to_z_last(h)                              # (u, n_z)
+            return unique[J.index] * J.coef[:, None]
+        h = self._dense_h(np.asarray(J).reshape((-1,) + shape), D)
+        return self._to_z(h)
+
+    def _to_z_last(self, h) -> np.ndarray:
+        """Like :meth:`_to_z` for ``h`` laid out (3n, M, b)."""
+        n = self.n_dof
+        out = np.empty((h.shape[2], self.n_z))
+        for j in range(n):
+            sl = slice(j * self.nz_joint, (j + 1) * self.nz_joint)
+            out[:, sl] = sum(h[k * n + j].T @ self.P[j][k] for k in range(3))
+        return out
+
+    def _to_z(self, h) -> np.ndarray:
+        """Map per-sample state sensitivities ``h`` (b, 3n, M) to ``dz`` (b, n_z)."""
+        n = self.n_dof
+        out = np.empty((h.shape[0], self.n_z))
+        for j in range(n):
+            sl = slice(j * self.nz_joint, (j + 1) * self.nz_joint)
+            out[:, sl] = sum(h[:, k * n + j] @ self.P[j][k] for k in range(3))
+        return out

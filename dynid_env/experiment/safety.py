@@ -1,0 +1,833 @@
+r"""The safety supervisor: a :class:`~dynid_env.plugins.backend.Backend` that guards any other backend.
+
+:class:`SafetySupervisor` sits between the environment or the experiment
+runner and the arm (simulated, replayed or real) and is itself a backend, so
+whatever drives a backend can drive it::
+
+    arm = SafetySupervisor(NetworkBackend(address="192.168.1.20:5555", model=model), model=model)
+    arm.check_trajectory(trajectory)          # refuses before any motion
+    rec = run_experiment(arm, trajectory, periods=5)
+
+What it does
+------------
+Before motion
+    :func:`check_trajectory` samples one period on a fine grid (``rate *
+    oversample`` Hz, the design's limit grid by default) and refuses a
+    trajectory whose position, velocity or acceleration leaves the limits, or
+    whose inverse-dynamics torque :math:`\tau = Y(q, \dot q, \ddot q)\,\theta`
+    exceeds the effort limits.  :meth:`SafetySupervisor.reset` refuses a start
+    state outside the limits.
+Every command
+    A non-finite or wrongly shaped command stops the arm.  A command beyond
+    the torque limits is clamped to them (``on_torque_limit="clamp"``, counted
+    in :attr:`SafetySupervisor.clamped_steps`, flagged
+    :attr:`~dynid_env.plugins.backend.Status.TORQUE_SATURATED`) or stops the arm
+    (``"refuse"``).
+Every state
+    The supervisor stops when the measured position leaves
+    ``[lower - position_margin, upper + position_margin]`` or the speed exceeds
+    ``velocity + velocity_margin`` (the margins absorb tracking error and
+    sensor noise; negative margins stop before the limit), on NaN/inf in the
+    state, time not increasing (out-of-order data), a stale sample
+    (:attr:`~dynid_env.plugins.backend.Status.STALE`), a drive fault, disabled drives or
+    the end of a replayed log, on any :class:`~dynid_env.errors.BackendError`
+    of the wrapped backend (lost packets beyond its timeout, a dead
+    controller, malformed packets), when one step took longer than
+    ``step_timeout`` seconds of wall-clock time, and on Ctrl-C.
+
+How it stops
+------------
+``on_stop="zero"`` commands zero torque once; ``on_stop="hold"`` brakes the
+arm to the last safe position for ``hold_time`` seconds with a bounded PD
+law,
+
+.. math:: \tau = \mathrm{clip}\big(\hat M(q_s)\,(k_p (q_s - q) - k_d \dot q) + \hat g(q_s),
+          \; \pm\,\rho\,\tau_{max}\big),
+
+where :math:`q_s` is the last safe position, :math:`\hat M` and the gravity
+torque :math:`\hat g` come from the model, evaluated once at :math:`q_s`
+(:math:`\hat M = I`, :math:`\hat g = 0` without a model), and :math:`\rho`
+is ``hold_torque_fraction``.  Holding needs trustworthy measurements and a
+working backend: after NaN, stale or out-of-order data or a drive fault the
+supervisor commands zero torque instead, and after a backend error it sends
+nothing more (the backend needs a reset).  Then, if the wrapped backend
+offers ``disable()`` (the network bridge does) and ``disable_on_stop`` is
+true, it disables the drives.  Finally it records the stop in
+:attr:`SafetySupervisor.events` and :attr:`SafetySupervisor.stop_reason` and
+raises :class:`~dynid_env.errors.SafetyStop` whose ``reason`` is one of
+:data:`STOP_REASONS`, so :func:`~dynid_env.experiment.runner.run_experiment` attaches
+the partial recording.  Every further :meth:`~SafetySupervisor.step` raises
+until :meth:`~SafetySupervisor.reset`.
+
+Waits
+-----
+The supervisor never waits by itself: it relies on the wrapped backend's own
+timeouts (:class:`~dynid_env.backends.network.backend.NetworkBackend` has them) and
+checks the wall-clock time of every step against ``step_timeout`` once the
+step returns.  Python cannot interrupt a call that never returns, which is
+why every backend must bound its waits.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from operator import le as _le
+
+import numpy as np
+
+from dynid_env.plugins.backend import Backend, BackendState, Status
+
+from dynid_env.errors import (BackendError, BackendTimeoutError, DynIdError, InputError, ProtocolError, SafetyStop,
+                     ShapeError, UnsafeCommandError)
+from dynid_env.input_checks import as_float_array, check_limit_values, per_joint, reject_unknown
+
+__all__ = ["SafetySupervisor", "SafetyEvent", "TrajectoryCheck", "check_trajectory", "STOP_REASONS"]
+
+#: Every ``SafetyStop.reason`` the supervisor raises, with what it means.
+STOP_REASONS: dict[str, str] = {
+    "trajectory_limits": "the trajectory leaves the position, velocity, acceleration or torque limits (before motion)",
+    "reset_limits": "the start state given to reset() is outside the limits (before motion)",
+    "position_limit": "a measured joint position left the limits widened by position_margin",
+    "velocity_limit": "a measured joint speed exceeded the velocity limit plus velocity_margin",
+    "torque_limit": "a command exceeded the torque limits and on_torque_limit='refuse'",
+    "nan_command": "a commanded torque was NaN or infinite",
+    "bad_command": "a command had the wrong shape or was not numeric",
+    "nan_state": "the backend returned NaN or inf in t, q, dq or tau_measured",
+    "out_of_order": "time did not increase from one state to the next (reordered or repeated data)",
+    "stale": "the backend flagged the state Status.STALE (no fresh sample in time)",
+    "backend_fault": "the backend reported Status.FAULT",
+    "drives_disabled": "the backend reported Status.DISABLED (drives off)",
+    "end_of_data": "a replayed log ran out (Status.END_OF_DATA)",
+    "timeout": "the backend gave up waiting (BackendTimeoutError: lost packets, dead or stalled controller)",
+    "connection_lost": "nothing answers at the controller's address any more (it died or was stopped)",
+    "protocol_error": "the backend received malformed or unexpected data (ProtocolError)",
+    "backend_error": "any other error of the wrapped backend",
+    "watchdog": "one step took longer than step_timeout seconds of wall-clock time",
+    "interrupted": "KeyboardInterrupt (Ctrl-C) during a step",
+    "experiment_error": "the code driving the supervisor failed between steps (emergency_stop)",
+    "stopped": "step() after a stop, before reset()",
+}
+
+# Causes after which the backend still works and its measurements can be trusted: the
+# configured on_stop applies.  For the others see _stop_action().
+_TRUSTED = frozenset({"position_limit", "velocity_limit", "torque_limit", "nan_command", "bad_command",
+                      "watchdog"})
+# The backend works but its measurements are not trusted: zero torque only (holding on
+# NaN, stale or reordered data would chase a wrong position).
+_ZERO_ONLY = frozenset({"nan_state", "out_of_order", "stale", "backend_fault", "drives_disabled", "interrupted",
+                        "experiment_error"})
+_STOP_BITS = int(Status.STALE | Status.FAULT | Status.DISABLED | Status.END_OF_DATA)
+
+
+@dataclass(frozen=True)
+class SafetyEvent:
+    """One thing the supervisor noticed.
+
+    Attributes
+    ----------
+    t : float
+        Backend time (s since reset) of the last good state when it happened.
+    reason : str
+        A key of :data:`STOP_REASONS` for stops, ``"torque_clamped"`` for the
+        first clamped command of a run.
+    detail : str
+        What exactly happened (joint, value, limit; the backend's message), and
+        for stops what the supervisor did about it.
+    wall_time : float
+        ``time.time()`` when it happened.
+    """
+
+    t: float
+    reason: str
+    detail: str
+    wall_time: float = field(default_factory=time.time)
+
+    def to_dict(self) -> dict:
+        return {"t": self.t, "reason": self.reason, "detail": self.detail, "wall_time": self.wall_time}
+
+
+@dataclass(frozen=True)
+class TrajectoryCheck:
+    """What :func:`check_trajectory` found on its grid (the trajectory passed).
+
+    Attributes
+    ----------
+    n_samples : int
+        Grid points of one period.
+    dt : float
+        Grid spacing (s).
+    peak : dict of str -> array (n_dof,)
+        Largest ``|dq|``, ``|ddq|`` and ``|tau|`` per joint (``"velocity"``,
+        ``"acceleration"``, ``"torque"``; torque only if a model was given) and
+        the range ``"position_min"``, ``"position_max"``.
+    margin : dict of str -> array (n_dof,)
+        ``limit - peak`` per quantity (positions: distance to the nearer bound);
+        ``inf`` for an unbounded quantity.
+    torque_checked : bool
+        False when no model (or no finite effort limit) was available.
+    """
+
+    n_samples: int
+    dt: float
+    peak: dict
+    margin: dict
+    torque_checked: bool
+
+    def to_dict(self) -> dict:
+        def clean(v):
+            return [float(x) if math.isfinite(x) else None for x in np.asarray(v, dtype=float)]
+
+        return {"n_samples": self.n_samples, "dt": self.dt, "torque_checked": self.torque_checked,
+                "peak": {k: clean(v) for k, v in self.peak.items()},
+                "margin": {k: clean(v) for k, v in self.margin.items()}}
+
+
+# -- limits ---------------------------------------------------------------------------------------
+def _per_joint(value, n: int, name: str) -> np.ndarray:
+    arr = per_joint(value, n, name)
+    if np.any(np.isnan(arr)):
+        raise InputError(f"{name} must not be NaN, got {arr.tolist()}")
+    return arr
+
+
+def _limit_arrays(limits, n: int | None, *, effort=None) -> dict:
+    """lower, upper, velocity, acceleration, effort as float arrays (missing ones: unbounded)."""
+    out = {}
+    for key in ("lower", "upper", "velocity", "acceleration", "effort"):
+        value = getattr(limits, key, None)
+        if key == "effort" and effort is not None:
+            value = effort
+        if value is None:
+            if key in ("lower", "upper"):
+                raise InputError(f"limits need lower and upper joint positions; {type(limits).__name__} has no "
+                                 f"{key!r} (pass the model's limits or a TrajectoryLimits)")
+            value = np.inf
+        if n is None:
+            n = int(np.size(value))
+        out[key] = _per_joint(value, n, f"limits.{key}")
+    out["lower"] = np.where(np.isfinite(out["lower"]), out["lower"], -np.inf)
+    check_limit_values(out, positive=("velocity", "acceleration", "effort"))
+    return out
+
+
+# -- the trajectory check ---------------------------------------------------------------------------
+_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2", "torque": "N*m"}
+_SYMBOL = {"position": "q", "velocity": "|dq|", "acceleration": "|ddq|", "torque": "|tau|"}
+
+
+def check_trajectory(trajectory, limits=None, *, model=None, theta=None, effort=None, oversample: int = 10,
+                     rate: float = 100.0, rtol: float = 1e-6) -> TrajectoryCheck:
+    r"""Refuse a trajectory that would leave the limits, before anything moves.
+
+    One period ``[0, T)`` is sampled on the grid ``t_k = k / (rate * oversample)``
+    (by default the 1 kHz grid on which :mod:`dynid_env.design.optimizer` enforces the
+    limits) and, per joint :math:`j` and sample :math:`k`, checked for
+
+    .. math:: l_j \le q_j(t_k) \le u_j,\quad |\dot q_j(t_k)| \le \dot q_{j,max},\quad
+              |\ddot q_j(t_k)| \le \ddot q_{j,max},\quad
+              |\tau_j(t_k)| \le \tau_{j,max},\quad
+              \tau = \mathrm{ID}(q, \dot q, \ddot q; \theta)
+
+    each with a relative tolerance ``rtol`` (rounding of designs whose limits
+    are active).  The torque is the model's inverse dynamics (friction
+    included) with ``theta`` (default the model's nominal parameters); it is
+    checked only if a model and finite effort limits are available.
+
+    Parameters
+    ----------
+    trajectory : object with ``period`` and ``sample(t)`` or ``evaluate(t)``
+        returning ``(q, dq, ddq)``, each of shape (K, n_dof)
+        (e.g. :class:`~dynid_env.trajectory.fourier.FourierTrajectory`).
+    limits : JointLimits, TrajectoryLimits or any object with ``lower``,
+        ``upper`` and optionally ``velocity``, ``acceleration``, ``effort``
+        (arrays of shape (n_dof,)); default ``model.limits``.
+    model : robot model, optional
+        With ``inverse_dynamics(q, dq, ddq, theta)`` for the torque check.
+    theta : array (n_params,), optional
+        Parameters for the inverse dynamics (default ``model.theta``).
+    effort : array (n_dof,), optional
+        Torque limits (N*m), overriding ``limits.effort``.
+    oversample, rate : int, float
+        Grid density: ``rate * oversample`` samples per second.
+    rtol : float
+        Relative tolerance of every comparison.
+
+    Returns
+    -------
+    TrajectoryCheck
+        Peaks and margins, when the trajectory passes.
+
+    Raises
+    ------
+    SafetyStop
+        ``reason="trajectory_limits"``; the message names the joint, the
+        quantity, the time and the value of the worst violation and lists any
+        other violated quantities.  The exception carries ``violations``, a
+        list of dicts (joint, quantity, t, value, limit).
+    """
+    from dynid_env.experiment.runner import reference_grid
+
+    if limits is None:
+        limits = getattr(model, "limits", None)
+        if limits is None:
+            raise InputError("check_trajectory needs limits= (or a model with .limits)")
+    if isinstance(oversample, bool) or int(oversample) != oversample or oversample < 1:
+        raise InputError(f"oversample must be a positive integer, got {oversample!r}")
+    if not (float(rate) > 0 and math.isfinite(float(rate))):
+        raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
+    period = float(trajectory.period)
+    n_grid = int(math.ceil(period * float(rate) * int(oversample) - 1e-9))
+    if n_grid < 2:
+        raise InputError(f"a period of {period:g} s gives {n_grid} grid point(s) at {rate:g} Hz x {oversample}; "
+                         "raise rate or oversample")
+    t = np.arange(n_grid) * (period / n_grid)
+    q, dq, ddq = reference_grid(trajectory, t)
+    n = q.shape[1]
+    lim = _limit_arrays(limits, n, effort=effort)
+    for name, arr in (("q", q), ("dq", dq), ("ddq", ddq)):
+        if not np.all(np.isfinite(arr)):
+            k, j = (int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+            raise SafetyStop(f"trajectory refused before any motion: {name} of joint {j + 1} is {arr[k, j]} at "
+                             f"t = {t[k]:.4f} s", reason="trajectory_limits")
+    signals = {"position": q, "velocity": np.abs(dq), "acceleration": np.abs(ddq)}
+    torque_checked = model is not None and bool(np.any(np.isfinite(lim["effort"])))
+    if torque_checked:
+        th = getattr(model, "theta", None) if theta is None else theta
+        if th is None:
+            raise InputError("the torque check needs theta= (the model has no nominal theta)")
+        signals["torque"] = np.abs(np.asarray(model.inverse_dynamics(q, dq, ddq, th), dtype=float))
+
+    violations = []
+    margin, peak = {}, {}
+
+    def excess(values, bound, sign):
+        # sign * value <= bound (+ tolerance); returns the amount beyond it per sample
+        tol = rtol * np.where(np.isfinite(bound), np.maximum(np.abs(bound), 1e-12), 0.0)
+        return sign * values - (bound + tol)
+
+    for kind, values in signals.items():
+        if kind == "position":
+            peak["position_min"], peak["position_max"] = values.min(axis=0), values.max(axis=0)
+            margin[kind] = np.minimum(lim["upper"] - peak["position_max"], peak["position_min"] - lim["lower"])
+            checks = ((values, lim["upper"], 1.0, "upper"), (values, -lim["lower"], -1.0, "lower"))
+        else:
+            bound = lim[{"velocity": "velocity", "acceleration": "acceleration", "torque": "effort"}[kind]]
+            peak[kind] = values.max(axis=0)
+            margin[kind] = bound - peak[kind]
+            checks = ((values, bound, 1.0, "limit"),)
+        for vals, bound, sign, side in checks:
+            over = excess(vals, bound[None, :], sign)
+            for j in np.flatnonzero((over > 0).any(axis=0)):
+                k = int(np.argmax(over[:, j]))
+                limit_value = sign * bound[j]
+                violations.append({"joint": int(j) + 1, "quantity": kind, "side": side, "t": float(t[k]),
+                                   "value": float(vals[k, j]), "limit": float(limit_value),
+                                   "relative": float(over[k, j] / max(abs(bound[j]), 1e-12))})
+    if violations:
+        violations.sort(key=lambda v: -v["relative"])
+        worst = violations[0]
+        unit = _UNITS[worst["quantity"]]
+        if worst["quantity"] == "position":
+            side = "above the upper" if worst["side"] == "upper" else "below the lower"
+            what = f"q = {worst['value']:.6g} {unit}, {side} limit {worst['limit']:.6g} {unit}"
+        else:
+            what = (f"{_SYMBOL[worst['quantity']]} = {worst['value']:.6g} {unit}, beyond the limit "
+                    f"{worst['limit']:.6g} {unit}")
+        others = sorted({(v["joint"], v["quantity"]) for v in violations[1:]} - {(worst["joint"], worst["quantity"])})
+        also = ("; also violated: " + ", ".join(f"joint {j} {kind}" for j, kind in others)) if others else ""
+        exc = SafetyStop(
+            f"trajectory refused before any motion: joint {worst['joint']} {worst['quantity']} limit violated at "
+            f"t = {worst['t']:.4f} s: {what}{also} (checked on {n_grid} samples of the {period:g} s period, "
+            f"every {1e3 * period / n_grid:.3g} ms); scale the trajectory down or redesign it within the limits",
+            reason="trajectory_limits")
+        exc.violations = violations
+        raise exc
+    return TrajectoryCheck(n_samples=n_grid, dt=period / n_grid, peak=peak, margin=margin,
+                           torque_checked=torque_checked)
+
+
+# -- the supervisor -----------------------------------------------------------------------------------
+class SafetySupervisor(Backend):
+    """Wrap ``backend`` so that it cannot be driven outside its limits (see the module docstring).
+
+    Parameters
+    ----------
+    backend : Backend
+        The arm to guard (closed by :meth:`close`).
+    limits : JointLimits or TrajectoryLimits or object with lower/upper/velocity[/acceleration/effort], optional
+        Default: ``model.limits``; without a model, the wrapped backend's
+        ``model.limits``.
+    model : robot model, optional
+        For the trajectory torque check and the ``"hold"`` stop (mass matrix
+        and gravity); default ``backend.model``.
+    theta : array, optional
+        Parameters of ``model`` used for the torque check and holding
+        (default the model's nominal ``theta``).
+    effort : float or array (n_dof,), optional
+        Torque limits (N*m).  Default: the smaller of ``limits.effort`` and the
+        backend's ``effort_limits`` (unbounded if neither exists).
+    on_stop : {"zero", "hold"}
+        Zero torque, or hold the last safe position (see the module docstring).
+    on_torque_limit : {"clamp", "refuse"}
+        Clamp over-limit commands, or stop on them.
+    position_margin : float or array (n_dof,)
+        rad beyond ``[lower, upper]`` tolerated before stopping (default 0.05).
+    velocity_margin : float or array (n_dof,)
+        rad/s beyond the velocity limit tolerated before stopping (default 0.5).
+    step_timeout : float
+        Wall-clock seconds one step may take (default 1.0).
+    hold_time : float
+        Seconds of backend time spent braking with ``on_stop="hold"`` (default 0.5).
+    hold_kp, hold_kd : float or array (n_dof,)
+        Gains of the hold law (1/s², 1/s; default 100 and 20, critically damped
+        at 10 rad/s).  Without a model they act on a unit inertia (N*m/rad).
+    hold_torque_fraction : float
+        Bound of the hold torque as a fraction of the torque limits (default 0.5).
+    disable_on_stop : bool
+        Call the backend's ``disable()`` after the stop action, if it has one
+        (default True).
+
+    Attributes
+    ----------
+    stop_reason : str or None
+        Key of :data:`STOP_REASONS` of the last stop since :meth:`reset`.
+    events : list of SafetyEvent
+        What happened since the last :meth:`reset` (stops, first clamp).
+    clamped_steps : int
+        Steps since reset whose command was clamped.
+    trajectory_check : TrajectoryCheck or None
+        Result of the last successful :meth:`check_trajectory`.
+    """
+
+    name = "safety"
+
+    _OPTIONS = ("limits", "model", "theta", "effort", "on_stop", "on_torque_limit", "position_margin",
+                "velocity_margin", "step_timeout", "hold_time", "hold_kp", "hold_kd", "hold_torque_fraction",
+                "disable_on_stop")
+    # read-only facts the runner and the environment look up on a backend (metadata, spaces)
+    _DELEGATED = frozenset({"torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
+                            "coulomb_eps", "coulomb_eps_per_joint", "velocity_source", "physics_dt", "stats", "address", "robot"})
+
+    def __init__(self, backend: Backend, **options) -> None:
+        reject_unknown(options, "SafetySupervisor", self._OPTIONS)
+        if not isinstance(backend, Backend):
+            raise InputError(f"SafetySupervisor wraps a Backend, got {type(backend).__name__}")
+        if isinstance(backend, SafetySupervisor):
+            raise InputError("this backend is already supervised; wrap the inner backend once")
+        self.backend = backend
+        n = backend.n_dof
+        self.model = options.get("model")
+        if self.model is None:
+            self.model = getattr(backend, "model", None)
+        if self.model is not None and self.model.n_dof != n:
+            raise ShapeError(f"the model has {self.model.n_dof} joints, the backend {n}")
+        self.theta = options.get("theta")
+        limits = options.get("limits")
+        if limits is None:
+            limits = getattr(self.model, "limits", None)
+        if limits is None:
+            raise InputError("SafetySupervisor needs limits= (or a model with .limits) to know what is safe")
+        self.limits = limits
+        lim = _limit_arrays(limits, n)
+        effort = options.get("effort")
+        if effort is None:
+            effort = lim["effort"]
+            backend_effort = getattr(backend, "effort_limits", None)
+            if backend_effort is not None:
+                effort = np.minimum(effort, _per_joint(backend_effort, n, "backend.effort_limits"))
+        lim["effort"] = _per_joint(effort, n, "effort")
+        if np.any(~(lim["effort"] > 0)):
+            raise InputError(f"effort limits must be > 0, got {lim['effort'].tolist()}")
+        self._lim = lim
+        self._effort = lim["effort"]  # the env's action space reads it when there is no model
+        self._effort_l = self._effort.tolist()
+        self.on_stop = options.get("on_stop", "zero")
+        if self.on_stop not in ("zero", "hold"):
+            raise InputError(f"on_stop must be 'zero' or 'hold', got {self.on_stop!r}")
+        self.on_torque_limit = options.get("on_torque_limit", "clamp")
+        if self.on_torque_limit not in ("clamp", "refuse"):
+            raise InputError(f"on_torque_limit must be 'clamp' or 'refuse', got {self.on_torque_limit!r}")
+        self.position_margin = _per_joint(options.get("position_margin", 0.05), n, "position_margin")
+        self.velocity_margin = _per_joint(options.get("velocity_margin", 0.5), n, "velocity_margin")
+        self._q_lo = lim["lower"] - self.position_margin
+        self._q_hi = lim["upper"] + self.position_margin
+        self._v_max = lim["velocity"] + self.velocity_margin
+        self._n = n
+        # list copies for the per-step hot path (see step())
+        self._q_lo_l, self._q_hi_l, self._v_max_l = self._q_lo.tolist(), self._q_hi.tolist(), self._v_max.tolist()
+        if np.any(self._v_max <= 0) or np.any(self._q_lo >= self._q_hi):
+            raise InputError("negative margins leave no allowed state: check position_margin and velocity_margin")
+        self.step_timeout = self._seconds(options.get("step_timeout", 1.0), "step_timeout")
+        self.hold_time = self._seconds(options.get("hold_time", 0.5), "hold_time")
+        self.hold_kp = _per_joint(options.get("hold_kp", 100.0), n, "hold_kp")
+        self.hold_kd = _per_joint(options.get("hold_kd", 20.0), n, "hold_kd")
+        if np.any(self.hold_kp < 0) or np.any(self.hold_kd < 0):
+            raise InputError("hold_kp and hold_kd must be >= 0")
+        self.hold_torque_fraction = float(options.get("hold_torque_fraction", 0.5))
+        if not 0.0 < self.hold_torque_fraction <= 1.0:
+            raise InputError(f"hold_torque_fraction must be in (0, 1], got {self.hold_torque_fraction}")
+        self.disable_on_stop = bool(options.get("disable_on_stop", True))
+        self.trajectory_check: TrajectoryCheck | None = None
+        self.stop_reason: str | None = None
+        self.events: list[SafetyEvent] = []
+        self.clamped_steps = 0
+        self.steps = 0
+        self.max_step_seconds = 0.0
+        self._stop_message: str | None = None
+        self._state: BackendState | None = None
+        self._safe: BackendState | None = None
+        self._q_prev = None
+
+    @staticmethod
+    def _seconds(value, name: str) -> float:
+        value = float(value)
+        if not (value > 0 and math.isfinite(value)):
+            raise InputError(f"{name} must be a finite number of seconds > 0, got {value}")
+        return value
+
+    def __getattr__(self, name: str):
+        # Only called for attributes not found normally: pass read-only sensor facts through
+        # (never methods such as step_reference, which would bypass the supervisor).
+        inner = self.__dict__.get("backend")
+        if name in SafetySupervisor._DELEGATED and inner is not None:
+            return getattr(inner, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    # -- Backend interface --------------------------------------------------------------------
+    @property
+    def n_dof(self) -> int:
+        return self.backend.n_dof
+
+    @property
+    def control_dt(self) -> float:
+        return self.backend.control_dt
+
+    @property
+    def deterministic(self) -> bool:
+        return self.backend.deterministic
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """The torque limits commands are clamped to (N*m), shape (n_dof,)."""
+        return self._effort.copy()
+
+    @property
+    def stopped(self) -> bool:
+        """True from a stop until the next :meth:`reset`."""
+        return self.stop_reason is not None
+
+    def check_trajectory(self, trajectory, *, oversample: int = 10, rate: float = 100.0) -> TrajectoryCheck:
+        """:func:`check_trajectory` with this supervisor's limits, effort, model and theta.
+
+        Also records a refusal in :attr:`events` (the arm has not moved).
+        """
+        try:
+            report = check_trajectory(trajectory, self.limits, model=self.model, theta=self.theta,
+                                      effort=self._effort, oversample=oversample, rate=rate)
+        except SafetyStop as exc:
+            self.events.append(SafetyEvent(0.0, exc.reason, str(exc)))
+            raise
+        self.trajectory_check = report
+        return report
+
+    def reset(self, q0, dq0=None, *, seed=None) -> BackendState:
+        """Check the start state against the limits, reset the backend, clear the stop.
+
+        Raises
+        ------
+        SafetyStop
+            ``reason="reset_limits"`` if ``q0`` / ``dq0`` is outside the limits
+            (nothing is sent to the backend), or a state cause (``"nan_state"``,
+            ``"position_limit"``, ...) if the state after the reset is unsafe.
+        """
+        n = self.n_dof
+        q0 = as_float_array(q0, "q0", shape=(n,))
+        dq0 = np.zeros(n) if dq0 is None else as_float_array(dq0, "dq0", shape=(n,))
+        lim = self._lim
+        bad_q = np.flatnonzero(~((q0 >= lim["lower"]) & (q0 <= lim["upper"])))
+        bad_v = np.flatnonzero(~(np.abs(dq0) <= lim["velocity"]))
+        if bad_q.size or bad_v.size:
+            if bad_q.size:
+                j = int(bad_q[0])
+                detail = (f"q0 of joint {j + 1} is {q0[j]!r} rad, outside [{lim['lower'][j]:.6g}, "
+                          f"{lim['upper'][j]:.6g}] rad")
+            else:
+                j = int(bad_v[0])
+                detail = f"dq0 of joint {j + 1} is {dq0[j]!r} rad/s, beyond the limit {lim['velocity'][j]:.6g} rad/s"
+            self.events.append(SafetyEvent(0.0, "reset_limits", detail))
+            raise SafetyStop(f"reset refused before any motion: {detail}", reason="reset_limits")
+        self.stop_reason = None
+        self._stop_message = None
+        self.events = []
+        self.clamped_steps = 0
+        self.steps = 0
+        self.max_step_seconds = 0.0
+        self._state = self._safe = None
+        self._q_prev = None
+        state = self.backend.reset(q0, dq0, seed=seed)
+        self._state = state
+        self._check_state(state, t_prev=-math.inf, q_prev=None)
+        self._safe = state
+        self._q_prev = np.asarray(state.q, dtype=float).tolist()
+        return state
+
+    def step(self, tau) -> BackendState:
+        """Check and clamp ``tau``, step the backend, check the state (see the module docstring).
+
+        Raises
+        ------
+        SafetyStop
+            With ``reason`` from :data:`STOP_REASONS`, after the stop action.
+        BackendError
+            ``step()`` before the first :meth:`reset`.
+        """
+        # The hot path works on Python floats: for a handful of joints this is several
+        # times cheaper than numpy on tiny arrays (the env's step budget is tens of µs).
+        n = self._n
+        try:
+            cmd = tau.tolist() if isinstance(tau, np.ndarray) else [float(v) for v in tau]
+            total = sum(cmd)  # also rejects nested sequences and 0-d arrays (TypeError)
+            bad = None if len(cmd) == n else f"expected a command of shape ({n},), got {np.shape(tau)}"
+        except (TypeError, ValueError):
+            bad = f"expected a command of {n} numbers, got {tau!r}"
+        bad_reason = "bad_command"
+        if bad is None and not math.isfinite(total):
+            j = next(j for j, v in enumerate(cmd) if not math.isfinite(v))
+            bad, bad_reason = f"commanded torque of joint {j + 1} is {cmd[j]!r}", "nan_command"
+        if self.stop_reason is not None:
+            if bad is not None:  # the Backend contract: a bad command is an InputError, stopped or not
+                raise UnsafeCommandError(f"{bad} (and the supervisor is stopped)", reason="stopped")
+            raise SafetyStop(f"the safety supervisor stopped the arm ({self.stop_reason}: {self._stop_message}); "
+                             "call reset() before stepping again", reason="stopped")
+        if self._state is None:
+            raise BackendError("step() called before reset(); call reset(q0) first")
+        if bad is not None:
+            self._stop(bad_reason, bad, error=UnsafeCommandError)
+        effort = self._effort_l
+        clamped = not all(map(_le, map(abs, cmd), effort))
+        if clamped:
+            j = next(j for j, (v, e) in enumerate(zip(cmd, effort)) if abs(v) > e)
+            what = f"command {cmd[j]:.6g} N*m of joint {j + 1} beyond its torque limit {effort[j]:.6g} N*m"
+            if self.on_torque_limit == "refuse":
+                self._stop("torque_limit", what)
+            if self.clamped_steps == 0:
+                self.events.append(SafetyEvent(float(self._state.t), "torque_clamped", what + " (clamped; "
+                                               "later clamps are only counted)"))
+            self.clamped_steps += 1
+            cmd = [e if v > e else (-e if v < -e else v) for v, e in zip(cmd, effort)]
+        start = time.monotonic()
+        try:
+            state = self.backend.step(np.array(cmd))
+        except KeyboardInterrupt as exc:
+            self._stop("interrupted", "KeyboardInterrupt during the backend step", cause=exc)
+        except DynIdError as exc:
+            self._stop(_classify(exc), f"{type(exc).__name__}: {exc}", cause=exc, backend_ok=False)
+        elapsed = time.monotonic() - start
+        if elapsed > self.max_step_seconds:
+            self.max_step_seconds = elapsed
+        self.steps += 1
+        prev_t = self._state.t
+        self._state = state
+        if elapsed > self.step_timeout:
+            self._stop("watchdog", f"the backend step took {elapsed:.3g} s of wall-clock time, more than "
+                                   f"step_timeout = {self.step_timeout:g} s")
+        q_l = self._quick_check(state, prev_t)
+        if q_l is None:
+            # the full check raises, naming the cause; if it passes, the quick one was only too strict
+            self._check_state(state, t_prev=float(prev_t), q_prev=self._q_prev)
+            q_l = np.asarray(state.q, dtype=float).tolist()
+        self._safe = state
+        self._q_prev = q_l
+        if clamped:
+            state.status = Status(state.status) | Status.TORQUE_SATURATED
+        return state
+
+    def _quick_check(self, state: BackendState, t_prev: float):
+        """``q`` as a list if every state check passes, else None (then :meth:`_check_state` explains)."""
+        try:
+            t = state.t
+            q = state.q.tolist() if isinstance(state.q, np.ndarray) else list(state.q)
+            dq = state.dq
+            if dq is not None:
+                dq = dq.tolist() if isinstance(dq, np.ndarray) else list(dq)
+            tm = state.tau_measured
+            tm = tm.tolist() if isinstance(tm, np.ndarray) else list(tm)
+            if int(state.status) & _STOP_BITS or not t_prev < t < math.inf or len(q) != self._n or len(tm) != self._n:
+                return None
+            if dq is None:
+                if self._q_prev is None:
+                    dq = []
+                else:
+                    inv_dt = 1.0 / self.control_dt
+                    dq = [(a - b) * inv_dt for a, b in zip(q, self._q_prev)]
+            elif len(dq) != self._n:
+                return None
+            if not math.isfinite(sum(q) + sum(dq) + sum(tm)):
+                return None
+            if not (all(map(_le, self._q_lo_l, q)) and all(map(_le, q, self._q_hi_l))
+                    and all(map(_le, map(abs, dq), self._v_max_l))):
+                return None
+        except (TypeError, ValueError):
+            return None
+        return q
+
+    def close(self) -> None:
+        """Close the wrapped backend.  Idempotent."""
+        self.backend.close()
+
+    def __repr__(self) -> str:
+        return f"<SafetySupervisor on_stop={self.on_stop!r} around {self.backend!r}>"
+
+    # -- checks -------------------------------------------------------------------------------
+    def _check_state(self, state: BackendState, *, t_prev: float, q_prev) -> None:
+        t = state.t
+        try:
+            t = float(t)
+            q = np.asarray(state.q, dtype=float)
+            dq = None if state.dq is None else np.asarray(state.dq, dtype=float)
+            tau_m = np.asarray(state.tau_measured, dtype=float)
+        except (TypeError, ValueError) as exc:
+            self._stop("nan_state", f"the backend returned a non-numeric state: {exc}")
+        n = self.n_dof
+        for name, arr in (("q", q), ("dq", dq), ("tau_measured", tau_m)):
+            if arr is not None and arr.shape != (n,):
+                self._stop("nan_state", f"the backend returned {name} of shape {arr.shape}, expected ({n},)")
+        if not math.isfinite(t):
+            self._stop("nan_state", f"the backend returned time t = {t!r}")
+        for name, arr in (("q", q), ("dq", dq), ("tau_measured", tau_m)):
+            if arr is not None and not np.all(np.isfinite(arr)):
+                j = int(np.flatnonzero(~np.isfinite(arr))[0])
+                self._stop("nan_state", f"the backend returned {name} of joint {j + 1} = {arr[j]!r} at t = {t:.6g} s")
+        if not t > t_prev:
+            self._stop("out_of_order", f"time did not increase: a state at t = {t!r} s followed one at "
+                                       f"t = {t_prev!r} s (reordered, repeated or stale data)")
+        status = Status(state.status)
+        for flag, reason in ((Status.STALE, "stale"), (Status.FAULT, "backend_fault"),
+                             (Status.DISABLED, "drives_disabled"), (Status.END_OF_DATA, "end_of_data")):
+            if status & flag:
+                self._stop(reason, f"the backend reported status {status!r} at t = {t:.6g} s")
+        out = np.flatnonzero((q < self._q_lo) | (q > self._q_hi))
+        if out.size:
+            j = int(out[0])
+            lim = self._lim
+            self._stop("position_limit", f"joint {j + 1} at q = {q[j]:.6g} rad, outside [{lim['lower'][j]:.6g}, "
+                                         f"{lim['upper'][j]:.6g}] rad widened by the margin "
+                                         f"{self.position_margin[j]:g} rad, at t = {t:.6g} s")
+        v = dq
+        if v is None and q_prev is not None:
+            v = (q - q_prev) / self.control_dt
+        if v is not None:
+            fast = np.flatnonzero(np.abs(v) > self._v_max)
+            if fast.size:
+                j = int(fast[0])
+                self._stop("velocity_limit", f"joint {j + 1} at |dq| = {abs(v[j]):.6g} rad/s, beyond the limit "
+                                             f"{self._lim['velocity'][j]:.6g} rad/s plus the margin "
+                                             f"{self.velocity_margin[j]:g} rad/s, at t = {t:.6g} s")
+
+    # -- stopping -------------------------------------------------------------------------------
+    def _stop(self, reason: str, detail: str, *, cause: BaseException | None = None, error=SafetyStop,
+              backend_ok: bool = True):
+        """Make the arm safe, record why, and raise SafetyStop (never returns)."""
+        t = float(self._safe.t) if self._safe is not None else 0.0
+        action = self._stop_action(reason, backend_ok)
+        self.stop_reason = reason
+        self._stop_message = detail
+        self.events.append(SafetyEvent(t, reason, f"{detail}; {action}"))
+        exc = error(f"safety stop ({reason}) after t = {t:.6g} s: {detail}. {action[0].upper()}{action[1:]}. "
+                         "Call reset() to start again.", reason=reason)
+        exc.t = t
+        exc.detail = detail
+        raise exc from cause
+
+    def _stop_action(self, reason: str, backend_ok: bool) -> str:
+        """Apply the stop action suited to ``reason``; returns what was done, for the record."""
+        done = []
+        usable = backend_ok and (reason in _TRUSTED or reason in _ZERO_ONLY)
+        if usable:
+            mode = self.on_stop if reason in _TRUSTED and self._safe is not None else "zero"
+            try:
+                if mode == "hold":
+                    done.append(self._hold())
+                else:
+                    self.backend.step(np.zeros(self.n_dof))
+                    done.append("commanded zero torque")
+            except (DynIdError, KeyboardInterrupt) as exc:
+                done.append(f"the {mode} stop action failed ({type(exc).__name__}: {exc})")
+        else:
+            done.append("sent nothing more to the backend (it failed; it needs a reset)")
+        disable = getattr(self.backend, "disable", None)
+        if self.disable_on_stop and callable(disable):
+            try:
+                disable()
+                done.append("disabled the drives")
+            except (DynIdError, KeyboardInterrupt) as exc:
+                done.append(f"could not disable the drives ({type(exc).__name__}: {exc}); the controller's "
+                            "watchdog must")
+        return ", then ".join(done)
+
+    def _hold(self) -> str:
+        """Brake to the last safe position with a bounded PD (+ gravity) law for ``hold_time``."""
+        q_hold = np.asarray(self._safe.q, dtype=float)
+        bound = self.hold_torque_fraction * self._effort
+        state = self._state if self._state is not None else self._safe
+        n_steps = max(1, int(math.ceil(self.hold_time / self.control_dt)))
+        deadline = time.monotonic() + self.hold_time + self.step_timeout
+        theta = self.theta if self.theta is not None else getattr(self.model, "theta", None)
+        M_hold, g_hold = np.eye(self.n_dof), np.zeros(self.n_dof)
+        if self.model is not None and theta is not None and hasattr(self.model, "mass_matrix"):
+            # Inertia and gravity are evaluated once, at the hold position: a model call
+            # costs milliseconds, far more than a 1 kHz control period, and the PD term
+            # absorbs the change of gravity over the short braking distance.
+            z = np.zeros((1, self.n_dof))
+            try:
+                M_hold = np.asarray(self.model.mass_matrix(q_hold[None], theta), dtype=float)[0]
+                g_hold = np.asarray(self.model.inverse_dynamics(q_hold[None], z, z, theta), dtype=float)[0]
+            except DynIdError:
+                M_hold, g_hold = np.eye(self.n_dof), np.zeros(self.n_dof)
+        q_prev = None
+        for k in range(n_steps):
+            q = np.asarray(state.q, dtype=float)
+            dq = np.asarray(state.dq, dtype=float) if state.dq is not None else (
+                np.zeros(self.n_dof) if q_prev is None else (q - q_prev) / self.control_dt)
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+                self.backend.step(np.zeros(self.n_dof))
+                return f"held for {k} step(s), then commanded zero torque (non-finite state while holding)"
+            tau = M_hold @ (self.hold_kp * (q_hold - q) - self.hold_kd * dq) + g_hold
+            tau = np.clip(np.nan_to_num(tau), -bound, bound)
+            q_prev = q
+            state = self.backend.step(tau)
+            if time.monotonic() > deadline:
+                return f"held the last safe position for {k + 1} step(s) until the wall-clock deadline"
+        err = float(np.max(np.abs(np.asarray(state.q, dtype=float) - q_hold)))
+        speed = float(np.max(np.abs(state.dq))) if state.dq is not None else float("nan")
+        return (f"held the last safe position for {self.hold_time:g} s ({n_steps} steps; then |q - q_safe| = "
+                f"{err:.3g} rad, |dq| = {speed:.3g} rad/s)")
+
+    def emergency_stop(self, reason: str = "experiment_error", detail: str = "emergency stop requested") -> None:
+        """Stop now (zero torque, disable) from outside a step, e.g. after an unexpected exception.
+
+        Does nothing if already stopped; never raises.
+        """
+        if self.stop_reason is not None or self._state is None:
+            return
+        try:
+            self._stop(reason, detail)
+        except SafetyStop:
+            pass
+
+
+def _classify(exc: BaseException) -> str:
+    """The stop reason for an exception of the wrapped backend."""
+    text = str(exc)
+    if isinstance(exc, BackendTimeoutError):
+        return "timeout"
+    if isinstance(exc, ProtocolError):
+        # NetworkBackend words these two; fall back to the generic reason for any other backend
+        if "time went from" in text or "out-of-order" in text:
+            return "out_of_order"
+        return "protocol_error"
+    if isinstance(exc, BackendError) and "nothing listens" in text:
+        return "connection_lost"
+    return "backend_error"

@@ -1,0 +1,2 @@
+"""Stage 6, identification: recordings to estimator data, estimation through the estimator
+plugins, results with uncertainties, and the noise covariance from a random trajectory."""

@@ -1,0 +1,299 @@
+r"""Identification glue: recordings + model + processing + estimator name -> :class:`IdentificationResult`.
+
+::
+
+    from dynid_env.identification.identify import identify, resolve_model
+    model = resolve_model("planar2", "paper")          # the paper's 9 base parameters
+    result = identify(recording, model, ProcessingSettings.paper(20.0), estimator="wls",
+                      sigma2=[5.0832, 0.0499])
+    result.save_json("result.json")
+
+The estimator is looked up by name in the plugin host (``ols``, ``wls``,
+``cwls``, ``rls``, ``ekf`` or any third-party plugin); it receives one
+:class:`~dynid_env.plugins.estimator.IdentificationData` holding the stacked matrices
+*and* the time series, so no estimator is special-cased here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dynid_env.plugins.estimator import IdentificationData
+
+from dynid_env.errors import InputError, RecordingError
+from dynid_env.json_safe import to_jsonable
+from dynid_env.processing.pipeline import ProcessedData, ProcessingSettings, process_recording
+
+__all__ = ["IdentificationResult", "identify", "build_data", "resolve_model", "expand_sigma", "MODEL_KINDS",
+           "RESULT_FORMAT"]
+
+RESULT_FORMAT = "dynid-env/identification-result"
+MODEL_KINDS = ("paper", "base", "standard")
+
+
+def default_model_kind(robot: str) -> str:
+    """``"paper"`` (its 9 parameters) for the built-in planar2, ``"base"`` for any other arm."""
+    return "paper" if robot == "planar2" else "base"
+
+
+def resolve_model(robot: str = "planar2", kind: str = "paper", *, tip_link: str | None = None):
+    """The linear model to identify: ``kind`` = ``"paper"`` (planar2's 9 parameters, paper §4.1),
+    ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks)."""
+    from dynid_env.model.robots import load_robot
+
+    if kind not in MODEL_KINDS:
+        raise InputError(f"model kind must be one of {MODEL_KINDS}, got {kind!r}")
+    robot_model = load_robot(robot, tip_link=tip_link)
+    if kind == "paper":
+        from dynid_env.model.planar2_paper import Planar2PaperModel
+
+        if robot_model.n_dof != 2:
+            raise InputError(f"the paper's model is for the planar 2-DOF arm; {robot!r} has {robot_model.n_dof} joints. "
+                             "Use kind='base'")
+        model = Planar2PaperModel.for_robot(robot_model)
+        truth = model.from_standard(robot_model.theta, param_names=robot_model.param_names)
+    elif kind == "base":
+        from dynid_env.model.base_parameters import compute_base_parameters
+
+        model = compute_base_parameters(robot_model, seed=0)
+        truth = model.from_standard(robot_model.theta)
+    else:
+        model, truth = robot_model, robot_model.theta
+    model.dynid_spec = {"robot": str(robot), "kind": kind, "tip_link": tip_link}
+    model.dynid_truth = np.asarray(truth, dtype=float)
+    return model
+
+
+def nonnegative_names(model) -> list[str]:
+    """Parameters physically ``>= 0`` in ``model`` (friction; the paper set's inertias p1, p3)."""
+    names = list(model.param_names)
+    spec = getattr(model, "dynid_spec", {})
+    if spec.get("kind") == "paper" or names == ["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8", "p9"]:
+        return ["p1", "p3", "p6", "p7", "p8", "p9"]
+    return [n for n in names if n.upper().startswith(("FV", "FC"))]
+
+
+def expand_sigma(sigma2, n_samples: int, n_dof: int):
+    """Per-joint variances (n_dof,) -> per-row variances (n_samples*n_dof,) (sample-major); None passes."""
+    if sigma2 is None:
+        return None
+    s = np.asarray(sigma2, dtype=float)
+    if s.shape == (n_dof,):
+        return np.tile(s, n_samples)
+    if s.shape == (n_samples * n_dof,):
+        return s
+    raise InputError(f"expected sigma2 per joint, shape ({n_dof},), or per row ({n_samples * n_dof},); got {s.shape}")
+
+
+def build_data(model, processed, sigma2=None) -> IdentificationData:
+    """Stack one or more :class:`ProcessedData` into :class:`IdentificationData` for ``model``.
+
+    Several recordings are concatenated: rows of ``W``, and the time series
+    end to end on one continuing time axis.  Matrix estimators do not care;
+    a state-space estimator (the EKF) sees a jump in the state at each
+    junction, so give it one recording at a time.
+    """
+    items = processed if isinstance(processed, (list, tuple)) else [processed]
+    if not items:
+        raise InputError("no recordings given")
+    n = model.n_dof
+    for p in items:
+        if p.n_dof != n:
+            raise InputError(f"a recording has {p.n_dof} joints, the model {n}")
+    q = np.vstack([p.q for p in items])
+    dq = np.vstack([p.dq for p in items])
+    ddq = np.vstack([p.ddq for p in items])
+    tau = np.vstack([p.tau for p in items])
+    t_parts, offset = [], 0.0
+    for p in items:
+        dt = float(np.mean(np.diff(p.t))) if p.t.size > 1 else 0.0
+        t_parts.append(p.t - p.t[0] + offset)
+        offset = t_parts[-1][-1] + dt
+    t = np.concatenate(t_parts)
+    # Each recording's regressor gets the low-pass its torque got (parallel filtering).
+    Y = np.concatenate([p.filter_like_torque(model.regressor(p.q, p.dq, p.ddq)) for p in items], axis=0)
+    m = q.shape[0]
+    return IdentificationData(W=Y.reshape(m * n, -1), tau=tau.reshape(-1), Sigma=expand_sigma(sigma2, m, n),
+                              param_names=tuple(model.param_names), n_dof=n, model=model, t=t, q=q, dq=dq,
+                              ddq=ddq, tau_samples=tau)
+
+
+def _num(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass
+class IdentificationResult:
+    """What an identification produced, with everything needed to judge and redo it.
+
+    ``theta`` (N,), ``cov`` (N, N), ``std`` and ``rel_std`` (%) per parameter,
+    ``sigma2`` (n_dof,) per-joint residual variances, ``sigma2_assumed`` the
+    noise variances given to the estimator (None = estimated), ``processing``
+    the :class:`ProcessingSettings`, ``model`` the model spec (robot, kind),
+    ``truth`` the true parameters when known (simulation).
+    """
+
+    estimator: str
+    estimator_options: dict
+    param_names: list
+    theta: np.ndarray
+    cov: np.ndarray
+    rel_std: np.ndarray
+    sigma2: np.ndarray
+    processing: ProcessingSettings
+    model: dict = field(default_factory=dict)
+    sigma2_assumed: np.ndarray | None = None
+    n_samples: int = 0
+    n_periods: int = 1
+    truth: np.ndarray | None = None
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def std(self) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.cov), 0, None))
+
+    def z_scores(self) -> np.ndarray | None:
+        """``(theta - truth) / std`` when the truth is known."""
+        if self.truth is None:
+            return None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return (self.theta - self.truth) / self.std
+
+    def table(self, reference: str = "truth") -> str:
+        """Markdown table: name, estimate, std, relative std (%) and the model's own value of each
+        parameter, headed ``reference`` -- the truth in simulation, the URDF's value on a real arm."""
+        head = "| parameter | estimate | std | rel. std (%) |" + (f" {reference} |" if self.truth is not None else "")
+        rule = "|---|---:|---:|---:|" + ("---:|" if self.truth is not None else "")
+        rows = [head, rule]
+        for i, nm in enumerate(self.param_names):
+            r = f"| {nm} | {self.theta[i]:.6g} | {self.std[i]:.3g} | {self.rel_std[i]:.3g} |"
+            if self.truth is not None:
+                r += f" {self.truth[i]:.6g} |"
+            rows.append(r)
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict:
+        return {
+            "format": RESULT_FORMAT, "version": 1, "estimator": self.estimator,
+            "estimator_options": to_jsonable(self.estimator_options), "param_names": list(self.param_names),
+            "theta": [float(x) for x in self.theta], "cov": [[float(x) for x in r] for r in self.cov],
+            "std": [float(x) for x in self.std], "rel_std": [_num(x) for x in self.rel_std],
+            "sigma2": [float(x) for x in self.sigma2],
+            "sigma2_assumed": None if self.sigma2_assumed is None else [float(x) for x in self.sigma2_assumed],
+            "processing": self.processing.to_dict(), "model": dict(self.model), "n_samples": int(self.n_samples),
+            "n_periods": int(self.n_periods), "truth": None if self.truth is None else [float(x) for x in self.truth],
+            "extras": to_jsonable(self.extras),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "IdentificationResult":
+        if d.get("format") != RESULT_FORMAT:
+            raise RecordingError(f"not an identification result (format {d.get('format')!r}, expected {RESULT_FORMAT!r})")
+        rel = np.array([np.inf if x is None else x for x in d["rel_std"]], dtype=float)
+        return cls(
+            estimator=d["estimator"], estimator_options=d.get("estimator_options", {}), param_names=list(d["param_names"]),
+            theta=np.array(d["theta"], float), cov=np.array(d["cov"], float), rel_std=rel,
+            sigma2=np.array(d["sigma2"], float), processing=ProcessingSettings.from_dict(d["processing"]),
+            model=d.get("model", {}),
+            sigma2_assumed=None if d.get("sigma2_assumed") is None else np.array(d["sigma2_assumed"], float),
+            n_samples=d.get("n_samples", 0), n_periods=d.get("n_periods", 1),
+            truth=None if d.get("truth") is None else np.array(d["truth"], float), extras=d.get("extras", {}),
+        )
+
+    def save_json(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=2))
+        return path
+
+    @classmethod
+    def load_json(cls, path) -> "IdentificationResult":
+        path = Path(path)
+        if not path.is_file():
+            raise RecordingError(f"no result file at {path}")
+        try:
+            d = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise RecordingError(f"{path} is not valid JSON: {exc}") from exc
+        return cls.from_dict(d)
+
+
+def _estimator_class(estimator, host):
+    if isinstance(estimator, type):
+        return estimator
+    if host is None:
+        from dynid_env.plugins import get_host
+
+        host = get_host()
+    return host.estimators.get(str(estimator))
+
+
+def identify(recordings, model, settings: ProcessingSettings | None = None, estimator="wls", *, sigma2=None,
+             estimator_options: dict | None = None, host=None, reference=None) -> IdentificationResult:
+    """Identify ``model``'s parameters from one or more recordings.
+
+    Parameters
+    ----------
+    recordings : Recording, ProcessedData, or a list of them
+        Raw recordings are processed with ``settings`` first.
+    model : linear model (see :func:`resolve_model`)
+    settings : ProcessingSettings, optional (default: no averaging, no filter, reference derivatives)
+    estimator : str or Estimator class
+        Plugin name (``"wls"``) or class.
+    sigma2 : array_like (n_dof,), optional
+        Per-joint torque-noise variances (N²m²), e.g. from :func:`dynid_env.identification.noise.characterise_noise`.
+        When averaging ``K`` periods, pass the raw-sample variances: they are divided by ``K`` here.
+    estimator_options : dict, optional
+        Hyperparameters of the estimator.
+
+    Returns
+    -------
+    IdentificationResult
+    """
+    items = recordings if isinstance(recordings, (list, tuple)) else [recordings]
+    if settings is None:
+        settings = ProcessingSettings(average=False, cutoff_hz=None)
+    processed = [r if isinstance(r, ProcessedData) else process_recording(r, settings, reference=reference)
+                 for r in items]
+    n_periods = min(p.n_periods for p in processed)
+    s2 = None
+    if sigma2 is not None:
+        s2 = np.asarray(sigma2, dtype=float)
+        if s2.shape != (model.n_dof,):
+            raise InputError(f"expected sigma2 per joint of shape ({model.n_dof},), got {s2.shape}")
+        if not np.all(np.isfinite(s2)) or np.any(s2 <= 0):
+            raise InputError(f"sigma2 must hold positive torque-noise variances (N²m²) per joint, got {s2.tolist()}")
+        # Averaging K periods divides the white-noise variance by K.
+        s2_rows = np.concatenate([np.tile(s2 / p.n_periods, p.n_samples) for p in processed])
+    else:
+        s2_rows = None
+    data = build_data(model, processed, s2_rows)
+    cls = _estimator_class(estimator, host)
+    options = dict(estimator_options or {})
+    # Estimators that take physical sign constraints get the model's unless told otherwise.
+    if "nonnegative" in getattr(cls, "_defaults", {}) and "nonnegative" not in options:
+        options["nonnegative"] = nonnegative_names(model)
+    est = cls(**options).fit(data)
+    extras = {}
+    spreads = [p.tau_spread for p in processed if p.tau_spread is not None]
+    if spreads:
+        # Per-period scatter of the torque (std over periods, averaged over samples): a
+        # direct, model-free look at the sensor noise and at period-to-period repeatability.
+        extras["tau_period_spread"] = np.mean(np.vstack(spreads), axis=0).tolist()
+        extras["q_period_spread"] = np.mean(np.vstack([p.q_spread for p in processed if p.q_spread is not None]),
+                                            axis=0).tolist()
+    for attr in ("run_time_", "active_constraints_", "status_"):
+        if hasattr(est, attr):
+            extras[attr.rstrip("_")] = getattr(est, attr)
+    return IdentificationResult(
+        estimator=cls.name, estimator_options=options, param_names=list(data.param_names), theta=est.theta_,
+        cov=est.cov_, rel_std=est.rel_std_, sigma2=est.sigma2_, processing=processed[0].settings,
+        model=dict(getattr(model, "dynid_spec", {})), sigma2_assumed=s2, n_samples=data.n_samples,
+        n_periods=n_periods, truth=getattr(model, "dynid_truth", None), extras=extras,
+    )

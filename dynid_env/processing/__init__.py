@@ -1,0 +1,1 @@
+"""Stage 5, processing: period averaging, zero-phase low-pass filtering, derivatives."""

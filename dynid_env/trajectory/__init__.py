@@ -1,0 +1,1 @@
+"""Stage 2, trajectories: finite Fourier series with analytic derivatives, limits, JSON/CSV, plots."""

@@ -1,0 +1,1 @@
+"""Stage 7, validation: torque prediction of an identified model on another recording."""
