@@ -146,6 +146,8 @@ def _floats(text: str | None, n: int, default, where: str) -> np.ndarray:
         raise UrdfError(f"{where}: expected {n} numbers, got {text!r}") from exc
     if vals.shape != (n,):
         raise UrdfError(f"{where}: expected {n} numbers, got {text!r}")
+    if not np.isfinite(vals).all():
+        raise UrdfError(f"{where}: expected {n} finite numbers, got {text!r}")
     return vals
 
 
@@ -154,9 +156,12 @@ def _attr_float(elem, key: str, default: float, where: str) -> float:
     if text is None:
         return default
     try:
-        return float(text)
+        value = float(text)
     except ValueError as exc:
         raise UrdfError(f"{where}: attribute {key!r} should be a number, got {text!r}") from exc
+    if not np.isfinite(value):
+        raise UrdfError(f"{where}: attribute {key!r} should be a finite number, got {text!r}")
+    return value
 
 
 def _origin(elem, where: str):
@@ -233,6 +238,8 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         name = link.get("name")
         if not name:
             raise UrdfError(f"{fname}: a <link> has no name")
+        if name in links:
+            raise UrdfError(f"{fname}: two <link>s are named {name!r}; link names must be unique")
         links[name] = link
     joints: dict[str, _Joint] = {}
     children: dict[str, list[str]] = {name: [] for name in links}
@@ -241,6 +248,10 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         name = j.get("name")
         kind = j.get("type")
         where = f"{fname}: joint {name!r}"
+        if not name:
+            raise UrdfError(f"{fname}: a <joint> has no name")
+        if name in joints:
+            raise UrdfError(f"{where}: two <joint>s have this name; joint names must be unique")
         parent = j.find("parent").get("link") if j.find("parent") is not None else None
         child = j.find("child").get("link") if j.find("child") is not None else None
         if parent not in links or child not in links:
@@ -260,6 +271,9 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
             upper = _attr_float(lim, "upper", np.inf, where)
             if lower == upper == 0.0 and lim.get("lower") is None and lim.get("upper") is None:
                 lower, upper = -np.inf, np.inf
+            elif lower > upper:
+                raise UrdfError(f"{where}: <limit lower={lim.get('lower')!r} upper={lim.get('upper')!r}>: "
+                                f"expected lower <= upper")
         joints[name] = _Joint(
             name, kind, parent, child, R, p, axis, lower, upper,
             _attr_float(lim, "velocity", np.inf, where) or np.inf,
@@ -278,8 +292,18 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         raise UrdfError(f"{fname}: expected one root link, found {len(roots)}: {roots}")
     base = roots[0]
 
+    # Links in breadth-first order from the base; walking it backwards visits children first, so
+    # nothing below recurses (a chain of thousands of fixed joints is a valid URDF).
+    order = [base]
+    for link in order:
+        order.extend(joints[jn].child for jn in children[link])
+    has_movable_below = {}
+    for link in reversed(order):
+        has_movable_below[link] = any(joints[jn].kind != "fixed" or has_movable_below[joints[jn].child]
+                                      for jn in children[link])
+
     def movable_below(link: str) -> bool:
-        return any(joints[jn].kind != "fixed" or movable_below(joints[jn].child) for jn in children[link])
+        return has_movable_below[link]
 
     # The path of joints from the base to the tip.
     if tip_link is not None:
@@ -290,8 +314,9 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
             raise UrdfError(f"{fname}: tip_link {tip_link!r} is not a link of the file" + (f"; did you mean {close}?" if close else ""))
         path_joints: list[str] = []
         link = tip_link
+        parent_joint = {j.child: j.name for j in joints.values()}
         while link != base:
-            jn = next(j.name for j in joints.values() if j.child == link)
+            jn = parent_joint[link]
             path_joints.append(jn)
             link = joints[jn].parent
         path_joints.reverse()
@@ -315,24 +340,37 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
     on_path = set(path_joints)
     locked: list[str] = []
 
-    def subtree_body(link: str) -> RigidBody:
-        """Mass of ``link`` plus everything hanging from it that is not on the path, in ``link``'s frame."""
+    def own_body(link: str) -> RigidBody:
         body = _parse_body(links[link], path)
         if links[link].find("inertial") is None and link != base:
             warnings.warn(
                 f"{fname}: link {link!r} has no <inertial>; taken as massless (URDF convention; PyBullet would use mass 1)",
-                MasslessLinkWarning, stacklevel=4,
+                MasslessLinkWarning, stacklevel=5,
             )
-        for jn in children[link]:
-            if jn in on_path:
-                continue
-            j = joints[jn]
-            if j.kind in ("floating", "planar"):
-                raise UnsupportedJointError(f"{fname}: joint {jn!r} of type {j.kind!r} is not supported (fixed-base serial chains only)")
-            if j.kind != "fixed":
-                locked.append(jn)
-            body = body + subtree_body(j.child).transformed(j.R, j.p)
         return body
+
+    def subtree_body(top: str) -> RigidBody:
+        """Mass of ``top`` plus everything hanging from it that is not on the path, in ``top``'s frame."""
+        below = [top]  # the off-path subtree, parents before children
+        for link in below:
+            for jn in children[link]:
+                if jn in on_path:
+                    continue
+                j = joints[jn]
+                if j.kind in ("floating", "planar"):
+                    raise UnsupportedJointError(f"{fname}: joint {jn!r} of type {j.kind!r} is not supported (fixed-base serial chains only)")
+                if j.kind != "fixed":
+                    locked.append(jn)
+                below.append(j.child)
+        bodies = {}
+        for link in reversed(below):  # children first
+            body = own_body(link)
+            for jn in children[link]:
+                if jn not in on_path:
+                    j = joints[jn]
+                    body = body + bodies.pop(j.child).transformed(j.R, j.p)
+            bodies[link] = body
+        return bodies[top]
 
     chain: list[ChainJoint] = []
     acc_R, acc_p = np.eye(3), np.zeros(3)  # pose of the pending joint frame in the last movable link frame
