@@ -4,6 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dynid_env.files import atomic_write
+
+__all__ = ["finish_figure"]
+
 
 def finish_figure(fig, axes, title: str, path, *, dpi: int = 110) -> Path:
     """Label the bottom row's time axes, add ``title``, save ``fig`` to ``path`` (folders created), close it."""
@@ -14,7 +18,7 @@ def finish_figure(fig, axes, title: str, path, *, dpi: int = 110) -> Path:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, dpi=dpi, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
     return path

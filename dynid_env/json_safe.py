@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+__all__ = ["to_jsonable"]
+
 
 def to_jsonable(obj):
     """A copy of ``obj`` that :func:`json.dumps` accepts, without NaN/inf (they become ``None``)."""
