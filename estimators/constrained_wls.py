@@ -82,6 +82,7 @@ class ConstrainedWLS(Estimator):
 
     name = "cwls"
     recovery_rtol = 1e-6
+    sigma_weighted = True
     _defaults = {"positive_friction": True, "positive_mass": True, "nonnegative": (), "bounds": None,
                  "A": None, "lb": None, "ub": None, "eps": 1e-10}
 

@@ -44,6 +44,7 @@ class RecursiveLeastSquares(Estimator):
 
     name = "rls"
     recovery_rtol = 1e-6
+    sigma_weighted = True
     _defaults = {"forgetting": 1.0, "p0": 1e8, "theta0": None}
 
     def _validate(self, n_params):

@@ -35,6 +35,7 @@ class WeightedLeastSquares(Estimator):
     """
 
     name = "wls"
+    sigma_weighted = True
     _defaults = {"n_iter": 1}
 
     def _fit(self, data) -> None:

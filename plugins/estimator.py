@@ -139,6 +139,20 @@ class IdentificationData:
             _check_finite(x, name)
             m = x.shape[0]
             object.__setattr__(self, name, x)
+        self._make_read_only()
+
+    def _make_read_only(self) -> None:
+        """Store read-only views of every array: one data set is shared by several estimators
+        (a suite runs them one after the other on it), so an estimator that writes into its input
+        raises at once instead of silently changing what the next one sees.  The caller's own
+        arrays stay writable."""
+        np = _np()
+        for name in ("W", "tau", "Sigma", "t", "q", "dq", "ddq", "tau_samples"):
+            x = getattr(self, name)
+            if isinstance(x, np.ndarray) and x.flags.writeable:
+                view = x.view()
+                view.flags.writeable = False
+                object.__setattr__(self, name, view)
 
     @staticmethod
     def _check_sigma(Sigma, n_rows):
@@ -236,12 +250,23 @@ class Estimator:
         The estimator uses ``data.model`` and the per-sample series (EKF).
     ``recovery_rtol``
         Relative tolerance the conformance check allows for recovery on
-        noise-free data (exact methods: tiny; asymptotic filters: larger).
+        noise-free data (exact methods: tiny; asymptotic filters: larger), and the
+        bias it allows on noisy data beyond the statistical margin.
+    ``sigma_weighted``
+        The estimate is a ``Sigma^{-1}``-weighted fit of the rows, so weighting by
+        ``Sigma`` must equal scaling the rows by ``Sigma^{-1/2}`` (checked).
+    ``std_calibration``
+        ``"calibrated"``: ``std_`` is the standard deviation of the estimate (the
+        conformance check's Monte Carlo holds the empirical/reported ratio to a
+        band); ``"conservative"``: ``std_`` is an upper bound (only a std that is too
+        small fails), declared with the measured ratio beside it.
     """
 
     name: str = ""
     needs_time_series: bool = False
     recovery_rtol: float = 1e-8
+    sigma_weighted: bool = False
+    std_calibration: str = "calibrated"
 
     def __init__(self, **kwargs):
         params = self._param_defaults()

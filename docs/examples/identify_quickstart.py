@@ -23,18 +23,29 @@ from dynid_env.plugins.estimator import Estimator
 
 
 class RidgeLeastSquares(Estimator):
-    """A third-party estimator: ridge-regularised LS (shows the plugin contract)."""
+    """A third-party estimator: ridge-regularised WLS (shows the plugin contract).
+
+    theta = (W' S^-1 W + alpha I)^-1 W' S^-1 tau, with the sandwich covariance
+    A^-1 (W' S^-1 W) A^-1; without Sigma the rows get the pooled residual variance.
+    """
 
     name = "ridge"
+    sigma_weighted = True  # the conformance check verifies the Sigma^-1 weighting
     _defaults = {"alpha": 1e-9}
 
     def _fit(self, data):
         W, tau = data.W, data.tau
-        A = W.T @ W + self.alpha * np.eye(data.n_params)
-        theta = np.linalg.solve(A, W.T @ tau)
-        r = tau - W @ theta
-        s2 = r @ r / max(data.n_rows - data.n_params, 1)
-        self._finish(data, theta, s2 * np.linalg.inv(A))
+        if data.Sigma is None:
+            theta0 = np.linalg.lstsq(W, tau, rcond=None)[0]
+            r = tau - W @ theta0
+            S = np.full(data.n_rows, r @ r / max(data.n_rows - data.n_params, 1))
+        else:
+            S = data.Sigma  # per-row variances (IdentificationData expands per-joint ones)
+        WtSi = (W / S[:, None]).T
+        info = WtSi @ W
+        A_inv = np.linalg.inv(info + self.alpha * np.eye(data.n_params))
+        theta = A_inv @ (WtSi @ tau)
+        self._finish(data, theta, A_inv @ info @ A_inv)
 
 
 class MyPlugin:

@@ -1,6 +1,7 @@
 """docs/examples/identify_quickstart.py runs and shows what docs/identification.md says."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -8,9 +9,11 @@ import numpy as np
 EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "examples" / "identify_quickstart.py"
 
 
-def test_quickstart_runs(tmp_path, capsys):
+def test_quickstart_runs(tmp_path, capsys, monkeypatch):
     spec = importlib.util.spec_from_file_location("identify_quickstart", EXAMPLE)
     mod = importlib.util.module_from_spec(spec)
+    # importable by name while it runs, as a plugin module is (the conformance check pickles it)
+    monkeypatch.setitem(sys.modules, "identify_quickstart", mod)
     spec.loader.exec_module(mod)
     result, v = mod.main(tmp_path)
     out = capsys.readouterr().out
