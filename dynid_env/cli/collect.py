@@ -2,11 +2,13 @@
 
 Example::
 
-    dynid collect traj.json -o rec.npz --periods 15 --noise paper --seed 0
+    dynid collect traj.json -o rec.npz --periods 15 --noise-var paper --seed 0
 
-``--noise`` takes the torque-sensor noise standard deviations in N*m, one per
-joint (``2.25,0.22``) or one for all, ``off`` (default), or ``paper`` for the
-paper's residual variances 5.0832 and 0.0499 N²m² (planar2 only).
+``--noise-var`` takes the torque-sensor noise variances in N^2 m^2, one per joint
+(``5.0832,0.0499``) or one for all, ``off`` (default), or ``paper`` for the
+paper's residual variances (planar2 only); ``--noise-std`` takes the same as
+standard deviations in N m.  The robot is the one the trajectory was designed
+for (``dynid design`` records it) unless ``-r/--robot`` says otherwise.
 Every run goes through the safety supervisor (:mod:`dynid_env.experiment.safety`): the
 trajectory is checked against the position, velocity, acceleration and torque
 limits on a fine grid before any motion, commands are clamped to the torque
@@ -26,10 +28,10 @@ import argparse
 import math
 import sys
 
+from dynid_env import paper_setup
+from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
+                                   noise_variances, parse_noise_level)
 from dynid_env.errors import DynIdError, InputError
-
-#: the paper's per-joint torque-residual variances (N^2 m^2), section 4.2
-PAPER_SIGMA2 = (5.0832, 0.0499)
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -40,34 +42,21 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def parse_noise(text: str, n_dof: int) -> list[float]:
-    """``"off"`` -> zeros, ``"paper"`` -> sqrt of the paper's variances, else comma-separated std devs."""
-    if text in ("off", "0", "none"):
-        return [0.0] * n_dof
-    if text == "paper":
-        if n_dof != len(PAPER_SIGMA2):
-            raise InputError(f"--noise paper gives {len(PAPER_SIGMA2)} joints' values; this robot has {n_dof}")
-        return [math.sqrt(v) for v in PAPER_SIGMA2]
-    values = _floats(text, "--noise")
-    if len(values) == 1:
-        values = values * n_dof
-    if len(values) != n_dof or any(v < 0 or not math.isfinite(v) for v in values):
-        raise InputError(f"--noise needs {n_dof} standard deviations >= 0 (N*m), got {text!r}")
-    return values
+    """Torque-noise standard deviations (N m) from ``--noise-std`` text: ``off``, ``paper`` or numbers
+    (kept for callers of earlier releases; :func:`dynid_env.cli._common.parse_noise_level` parses)."""
+    return [math.sqrt(v) for v in parse_noise_level(text, n_dof, option="--noise-std", std=True, allow_off=True)]
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("collect", help="run a trajectory on the simulated or real arm (safety-supervised) and record it",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("trajectory", help="trajectory JSON (as written by `dynid design` / FourierTrajectory.save_json)")
-    p.add_argument("-o", "--output", required=True, help="recording to write (.npz or .csv)")
+    add_output_option(p, None, "recording to write (.npz or .csv; required)", old_output=True)
     p.add_argument("--periods", type=int, default=1, help="number of periods to run (default 1)")
-    p.add_argument("--robot", default=None,
-                   help="built-in robot name or URDF path (default: the robot the trajectory was designed for, "
-                        "as `dynid design` records it, else planar2)")
-    p.add_argument("--tip-link", default=None, help="last link of the chain, for branching URDFs "
-                   "(default: the trajectory's)")
+    add_robot_options(p, default_help="the robot (and tip link) the trajectory was designed for, as `dynid design` "
+                                      "records it, else planar2")
     p.add_argument("--backend", default="pybullet", help="backend name (default pybullet)")
-    p.add_argument("--noise", default="off", help="torque-sensor noise std (N*m): off, paper, or s1,s2,...")
+    add_noise_options(p, default_help="off", off=True, old=("--noise",))
     p.add_argument("--bias", default="0", help="torque-sensor bias (N*m), one or one per joint")
     p.add_argument("--position-noise", type=float, default=0.0, help="encoder noise std (rad)")
     p.add_argument("--encoder-counts", default="model",
@@ -75,7 +64,7 @@ def register(subparsers) -> None:
     p.add_argument("--control-rate", type=float, default=1000.0, help="control rate in Hz (default 1000)")
     p.add_argument("--log-rate", type=float, default=100.0, help="logging rate in Hz (default 100)")
     p.add_argument("--controller", choices=("computed_torque", "pid"), default="computed_torque")
-    p.add_argument("--seed", type=int, default=0, help="sensor-noise seed (default 0)")
+    add_seed_option(p, "sensor-noise seed")
     p.add_argument("--address", help="HOST:PORT of the robot controller, for --backend network")
     p.add_argument("--on-stop", choices=("zero", "hold"), default="zero",
                    help="what the safety supervisor does when it stops the arm (default zero torque)")
@@ -92,22 +81,26 @@ def run(args) -> int:
     from dynid_env.model.robots import load_robot
     from dynid_env.trajectory.fourier import FourierTrajectory, load_json_record
 
+    if args.out is None:
+        raise InputError("-o/--out: expected the recording to write (a .npz or .csv file name), got nothing")
+    if args.out.rsplit(".", 1)[-1].lower() not in ("npz", "csv"):
+        raise InputError(f"-o/--out: expected a .npz or .csv file name, got {args.out!r}")
     record = load_json_record(args.trajectory)
     trajectory = FourierTrajectory.from_dict(record)
     designed_for = record.get("metadata") or {}
-    robot = args.robot or designed_for.get("robot") or "planar2"
+    robot = args.robot or designed_for.get("robot") or paper_setup.ROBOT
     tip_link = args.tip_link or (designed_for.get("tip_link") if not args.robot else None)
     model = load_robot(robot, tip_link=tip_link)
     if trajectory.n_dof != model.n_dof:
         raise InputError(f"{args.trajectory} has {trajectory.n_dof} joints, robot {robot!r} has {model.n_dof}")
-    if args.output.rsplit(".", 1)[-1].lower() not in ("npz", "csv"):
-        raise InputError(f"-o {args.output}: expected a .npz or .csv file name")
     if not args.control_rate > 0:
         raise InputError(f"--control-rate must be > 0 Hz, got {args.control_rate}")
     bias = _floats(args.bias, "--bias")
     counts = {"model": "model", "off": None}.get(args.encoder_counts)
     if counts is None and args.encoder_counts != "off":
         counts = _floats(args.encoder_counts, "--encoder-counts")[0]
+    variances = noise_variances(args, model.n_dof, allow_off=True, robot=robot) or (0.0,) * model.n_dof
+    noise_text = args.noise_std if args.noise_std is not None else args.noise_var or "off"
     if args.backend == "network":
         if not args.address:
             raise InputError("--backend network needs --address HOST:PORT of the robot controller")
@@ -116,7 +109,7 @@ def run(args) -> int:
         if args.address:
             raise InputError("--address applies to --backend network only")
         options = dict(model=model, control_dt=1.0 / args.control_rate,
-                       torque_noise_std=parse_noise(args.noise, model.n_dof),
+                       torque_noise_std=[math.sqrt(v) for v in variances],
                        torque_bias=bias[0] if len(bias) == 1 else bias, position_noise_std=args.position_noise,
                        encoder_counts=counts)
     backend = get_backend_class(args.backend)(**options)
@@ -128,9 +121,9 @@ def run(args) -> int:
                   file=sys.stderr, flush=True)
 
     try:
-        rec = run_supervised(backend, trajectory, model=model, periods=args.periods, out_path=args.output,
+        rec = run_supervised(backend, trajectory, model=model, periods=args.periods, out_path=args.out,
                              controller=controller, log_rate=args.log_rate, seed=args.seed, progress=progress,
-                             metadata={"trajectory_file": args.trajectory, "noise": args.noise},
+                             metadata={"trajectory_file": args.trajectory, "noise": noise_text},
                              on_stop=args.on_stop,
                              on_torque_limit="refuse" if args.refuse_over_torque else "clamp")
     except DynIdError as exc:
@@ -142,6 +135,6 @@ def run(args) -> int:
         raise
     finally:
         backend.close()
-    print(f"wrote {args.output}: {rec.n_samples} samples x {rec.n_dof} joints, {rec.n_periods} periods "
+    print(f"wrote {args.out}: {rec.n_samples} samples x {rec.n_dof} joints, {rec.n_periods} periods "
           f"at {rec.sample_rate:g} Hz")
     return 0

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from dynid_env.cli._common import add_output_option
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -17,7 +19,7 @@ def register(sub) -> None:
                     "Exit status 1 if any cell failed, 2 on bad input.",
     )
     p.add_argument("suite", type=Path, help="suite file (TOML)")
-    p.add_argument("-o", "--out", type=Path, help="output folder [the suite's output.dir, else runs/<suite name>]")
+    add_output_option(p, None, "output folder [the suite's output.dir, else runs/<suite name>]", type=Path)
     p.add_argument("-j", "--jobs", type=int, default=None, help="worker processes [all cores]; 1 runs in this process")
     p.add_argument("--resume", action="store_true", help="complete an interrupted run in OUT (same suite only)")
     p.add_argument("--chunk", type=int, default=None, help="trials per task (advanced) [automatic, at most 10]")
@@ -30,7 +32,10 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.suite import load_suite, run_suite, write_report
     from dynid_env.cli._progress import Progress
 
-    spec = load_suite(args.suite)
+    notes: list[str] = []
+    spec = load_suite(args.suite, notes=notes)
+    for note in notes:  # deprecated keys of the suite file, one line each
+        print(f"dynid compare: warning: {note}", file=sys.stderr)
     if args.jobs is not None and args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     out = args.out or Path(spec.output or Path("runs") / spec.name)

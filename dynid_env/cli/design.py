@@ -6,19 +6,24 @@ import argparse
 import json
 import sys
 
-EPILOG = """\
+from dynid_env import paper_setup
+from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
+                                   noise_variances)
+
+EPILOG = f"""\
 examples:
-  dynid design                                   # planar2, F4 (cond s.t. F2 <= -75), the paper's setup
-  dynid design --criterion cond --starts 4 --out f1_design
+  dynid design                                   # planar2, F4 (cond s.t. F2 <= {paper_setup.F4_DOPT_BOUND:g}), the paper's setup
+  dynid design --criterion cond --starts 4 -o f1_design
   dynid design --criterion cond_dopt --option omega2=-70
   dynid design --criterion goal_attainment --option goal_cond=5 --option goal_dopt=-70
-  dynid design kuka_iiwa --criterion dopt --period 10 --rate 20 --acceleration-limit 5 --starts 1
+  dynid design -r kuka_iiwa --criterion dopt --period 10 --rate 20 --acceleration-limit 5 --starts 1
+  dynid design --criterion dopt --noise-var 0.5,0.05   # torque-noise variances (N^2 m^2) per joint
 
 criteria (lower is better; `dynid plugins` lists installed ones):
   armstrong 1/lambda_min(W^T W) | cond (F1) | gautier_khalil | presse_gautier | dopt (F2)
   hadamard | goal_attainment (F3) | cond_dopt (F4)
 
-outputs in --out: trajectory.json (coefficients, limits, criterion values), trajectory.csv
+outputs in -o/--out: trajectory.json (coefficients, limits, criterion values), trajectory.csv
 (t, q, dq, ddq per joint at --csv-rate), trajectory.png, summary.json (every start: all
 Table 1 criteria and F2, limit margins on the grid and the 10x grid, iterations, time).
 """
@@ -34,35 +39,37 @@ def register(sub) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("robot", nargs="?", default="planar2",
-                   help="built-in robot name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path [planar2]")
-    p.add_argument("--tip-link", help="last link of the chain, for branching URDFs")
+    add_robot_options(p, default_help=paper_setup.ROBOT, positional_alias=True)
     p.add_argument("--model", choices=("auto", "paper", "base"), default="auto",
                    help="parameter set: 'paper' = the paper's 9 planar2 parameters, 'base' = numerical base "
                         "parameters of the URDF; 'auto' = paper for planar2, base otherwise [auto]")
     p.add_argument("--criterion", "-c", default="cond_dopt",
                    help="criterion name or alias F1..F4 [cond_dopt]")
-    p.add_argument("--option", "-o", action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
                    help="criterion hyperparameter, repeatable, e.g. omega2=-75, goal_cond=5 (numbers or None)")
-    p.add_argument("--harmonics", "-N", type=int, default=5, help="Fourier harmonics per joint N [5]")
-    p.add_argument("--period", "-T", type=float, default=20.0, help="period T in s (omega_f = 2 pi/T) [20]")
-    p.add_argument("--rate", type=float, default=100.0, help="sampling rate of W in Hz, M = T*rate [100]")
+    p.add_argument("--harmonics", "-N", type=int, default=paper_setup.N_HARMONICS,
+                   help=f"Fourier harmonics per joint N [{paper_setup.N_HARMONICS}]")
+    p.add_argument("--period", "-T", type=float, default=paper_setup.PERIOD,
+                   help=f"period T in s (omega_f = 2 pi/T) [{paper_setup.PERIOD:g}]")
+    p.add_argument("--rate", type=float, default=paper_setup.RATE,
+                   help=f"sampling rate of W in Hz, M = T*rate [{paper_setup.RATE:g}]")
     p.add_argument("--position-limit", metavar="RAD", help="symmetric |q| bound, one value or one per joint "
-                   "(comma separated); default: the robot's limits (planar2: 3.14)")
-    p.add_argument("--velocity-limit", metavar="RAD/S", help="|dq| bound(s) [robot's; planar2: 5.2]")
-    p.add_argument("--acceleration-limit", metavar="RAD/S2", help="|ddq| bound(s) [robot's; planar2: 4.5]")
-    p.add_argument("--sigma", metavar="VAR1,VAR2,...",
-                   help="per-joint torque noise variances (N^2 m^2) for statistical criteria; default: the "
-                        "paper's 5.0832,0.0499 for planar2, 1 for every joint otherwise")
+                   f"(comma separated); default: the robot's limits (planar2: {paper_setup.POSITION_LIMIT:g})")
+    p.add_argument("--velocity-limit", metavar="RAD/S",
+                   help=f"|dq| bound(s) [robot's; planar2: {paper_setup.VELOCITY_LIMIT:g}]")
+    p.add_argument("--acceleration-limit", metavar="RAD/S2",
+                   help=f"|ddq| bound(s) [robot's; planar2: {paper_setup.ACCELERATION_LIMIT:g}]")
+    add_noise_options(p, default_help="paper for planar2, 1 for every joint otherwise; used by the "
+                                      "statistical criteria", old=("--sigma", "--sigma2"))
     p.add_argument("--starts", type=int, default=8, help="random feasible starts [8]")
-    p.add_argument("--seed", type=int, default=0, help="seed; start i uses default_rng([seed, i]) [0]")
+    add_seed_option(p, "seed; start i uses default_rng([seed, i])")
     p.add_argument("--maxiter", type=int, default=300, help="SLSQP iterations per stage [300]")
     p.add_argument("--csv-rate", type=float, help="rate of the CSV samples for the controller, Hz [--rate]")
     p.add_argument("--random", type=float, metavar="FILL", default=None,
                    help="write a random, not optimised, trajectory whose largest signal reaches FILL (0-1] of "
                         "its limit -- for measuring the noise (paper 4.2); uses --harmonics, --period, --rate, "
                         "--seed and the limits")
-    p.add_argument("--out", default="design_out", help="output folder [design_out]")
+    add_output_option(p, "design_out", "output folder [design_out]", option_in_o=True)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
 
@@ -110,18 +117,19 @@ def build_setting(args):
     from dynid_env.model.robots import load_robot
     from dynid_env.trajectory.fourier import TrajectoryLimits
 
-    robot = load_robot(args.robot, tip_link=args.tip_link)
+    name = args.robot or paper_setup.ROBOT
+    robot = load_robot(name, tip_link=args.tip_link)
     kind = args.model
     if kind == "auto":
         from dynid_env.identification.identify import default_model_kind
 
-        kind = default_model_kind(args.robot)
+        kind = default_model_kind(name)
     if kind == "paper":
         from dynid_env.errors import InputError
         from dynid_env.model.planar2_paper import Planar2PaperModel
 
         if robot.n_dof != 2:
-            raise InputError(f"--model paper is the planar2 9-parameter model; {args.robot} has {robot.n_dof} joints")
+            raise InputError(f"--model paper is the planar2 9-parameter model; {name} has {robot.n_dof} joints")
         model = Planar2PaperModel()
     else:
         from dynid_env.model.base_parameters import compute_base_parameters
@@ -136,19 +144,19 @@ def build_setting(args):
         lower, upper = -np.abs(pos), np.abs(pos)
     vel = np.array(_floats(args.velocity_limit, n, "--velocity-limit") or vel)
     acc = np.array(_floats(args.acceleration_limit, n, "--acceleration-limit") or acc)
-    if args.robot == "planar2":
+    if paper_setup.is_paper_robot(name):
         # the paper's bounds unless overridden
         if pos is None:
-            lower, upper = -3.14 * np.ones(2), 3.14 * np.ones(2)
+            lower, upper = -paper_setup.POSITION_LIMIT * np.ones(n), paper_setup.POSITION_LIMIT * np.ones(n)
         if args.velocity_limit is None:
-            vel = 5.2 * np.ones(2)
+            vel = paper_setup.VELOCITY_LIMIT * np.ones(n)
         if args.acceleration_limit is None:
-            acc = 4.5 * np.ones(2)
+            acc = paper_setup.ACCELERATION_LIMIT * np.ones(n)
     limits = TrajectoryLimits(lower, upper, vel, acc)
-    sigma = _floats(args.sigma, n, "--sigma")
+    sigma = noise_variances(args, n, robot=name)
     if sigma is None:
-        sigma = [5.0832, 0.0499] if args.robot == "planar2" else [1.0] * n
-    return robot, model, limits, np.asarray(sigma)
+        sigma = paper_setup.default_sigma2(name, n)
+    return robot, model, limits, np.asarray(sigma, dtype=float)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -159,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.trajectory.plot import plot_trajectory
 
     robot, model, limits, sigma = build_setting(args)
+    name = args.robot or paper_setup.ROBOT
     options = parse_options(args.option)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -173,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         traj.save_json(out / "trajectory.json", limits=limits, criteria=criteria, metadata=meta)
         traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
         plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
-                        title=f"{args.robot}: random trajectory at {args.random:g} of the limits "
+                        title=f"{name}: random trajectory at {args.random:g} of the limits "
                               f"(cond {criteria['cond']:.3f})")
         (out / "summary.json").write_text(json.dumps({**meta, "criteria": criteria, "files": files}, indent=2))
         print(f"random trajectory (seed {args.seed}, {args.random:g} of the limits): cond = {criteria['cond']:.4f}, "
@@ -200,9 +209,9 @@ def run(args: argparse.Namespace) -> int:
     traj.save_json(out / "trajectory.json", limits=limits, criteria=best.criteria, metadata=meta)
     traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
     plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
-                    title=f"{args.robot}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
+                    title=f"{name}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
                           f"F2 {best.criteria['dopt']:.3f})")
-    summary = {**result.to_dict(), "robot": args.robot, "model": type(model).__name__, "files": files}
+    summary = {**result.to_dict(), "robot": name, "model": type(model).__name__, "files": files}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=repr))
     print(f"best start {best.index}: {result.criterion.name} = {best.value:.6g}, cond = {best.criteria['cond']:.4f}, "
           f"F2 = {best.criteria['dopt']:.4f}, limit margin {best.grid['max_violation']:.1e} violation; "

@@ -6,6 +6,9 @@ import argparse
 import json
 from pathlib import Path
 
+from dynid_env import paper_setup
+from dynid_env.cli._common import add_noise_options, add_output_option, add_robot_options, noise_variances
+
 
 def parse_options(items) -> dict:
     """``["key=value", ...]`` -> dict; values are parsed as JSON when possible (numbers, lists, true/false)."""
@@ -28,7 +31,8 @@ def add_processing_arguments(p) -> None:
     g.add_argument("--period", type=float, help="excitation period T in s [from the recording's period boundaries]")
     g.add_argument("--no-average", action="store_true", help="do not average the periods")
     g.add_argument("--skip-periods", type=int, default=1, help="periods dropped at the start (transient) [1]")
-    g.add_argument("--cutoff", type=float, default=5.0, help="Butterworth cut-off in Hz; 0 disables the filter [5]")
+    g.add_argument("--cutoff", type=float, default=paper_setup.CUTOFF_HZ,
+                   help=f"Butterworth cut-off in Hz; 0 disables the filter [{paper_setup.CUTOFF_HZ:g}]")
     g.add_argument("--order", type=int, default=2, help="Butterworth order [2]")
     g.add_argument("--no-filter-torque", action="store_true", help="filter the position only")
     g.add_argument("--no-parallel-filter", action="store_true",
@@ -58,23 +62,18 @@ def register(sub) -> None:
                     "JSON (estimates, covariance, relative std, processing settings) and torque plots.",
     )
     p.add_argument("recordings", nargs="+", help="recording files (.npz or .csv, see docs/data-format.md)")
-    p.add_argument("--robot", default=None,
-                   help="built-in robot name or URDF path [the robot the recordings name in their metadata, "
-                        "else planar2]")
-    p.add_argument("--tip-link", default=None, help="last link of the chain, for branching URDFs")
+    add_robot_options(p, default_help="the robot the recordings name in their metadata, else planar2")
     p.add_argument("--model", choices=("auto", "paper", "base", "standard"), default="auto",
                    help="parameter set: the paper's 9 (planar2 only), numerical base parameters, standard; "
                         "'auto' = paper for planar2, base otherwise [auto]")
     p.add_argument("--estimator", default="wls", help="estimator plugin name (see `dynid plugins`) [wls]")
     p.add_argument("--option", action="append", metavar="KEY=VALUE", help="estimator hyperparameter (repeatable)")
-    noise = p.add_mutually_exclusive_group()
-    noise.add_argument("--sigma2", type=float, nargs="+", metavar="S2",
-                       help="per-joint torque-noise variances of one raw sample (N^2 m^2), e.g. 5.0832 0.0499; "
-                            "one value is used for every joint")
+    noise = add_noise_options(p, default_help="of one raw sample, before averaging; not given: the "
+                                              "estimator's own estimate from the residuals", old=("--sigma", "--sigma2"))
     noise.add_argument("--noise-from", metavar="RECORDING",
                        help="estimate the variances by an LS fit on this (random-trajectory) recording (paper 4.2)")
     add_processing_arguments(p)
-    p.add_argument("-o", "--out", default="result.json", help="result JSON path [result.json]")
+    add_output_option(p, "result.json", "result JSON path [result.json]")
     p.add_argument("--plots", metavar="DIR", help="write fit.png (and noise.png with --noise-from) here")
     p.add_argument("--json", action="store_true", help="print the result JSON instead of a table")
     p.set_defaults(func=run)
@@ -104,13 +103,12 @@ def run(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
     recs = [Recording.load(path) for path in args.recordings]
     recorded = recorded_robot(recs) if not args.robot else None
-    robot = args.robot or (recorded[0] if recorded else "planar2")
+    robot = args.robot or (recorded[0] if recorded else paper_setup.ROBOT)
     tip_link = args.tip_link or (recorded[1] if recorded else None)
     kind = args.model if args.model != "auto" else default_model_kind(robot)
     model = resolve_model(robot, kind, tip_link=tip_link)
-    sigma2 = np.array(args.sigma2) if args.sigma2 else None
-    if sigma2 is not None and sigma2.size == 1:
-        sigma2 = np.full(model.n_dof, sigma2[0])
+    sigma2 = noise_variances(args, model.n_dof, robot=robot)
+    sigma2 = None if sigma2 is None else np.array(sigma2)
     nc = None
     if args.noise_from:
         nc = characterise_noise(Recording.load(args.noise_from), model)

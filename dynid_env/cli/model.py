@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from dynid_env import paper_setup
+from dynid_env.cli._common import add_robot_options, add_seed_option
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -14,11 +17,10 @@ def register(sub) -> None:
                     "parameters (order and nominal values), its numerical base parameters with their definitions, "
                     "and optionally a check of the regressor against PyBullet's inverse dynamics.",
     )
-    p.add_argument("robot", nargs="?", default="planar2", help="built-in name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path [planar2]")
-    p.add_argument("--tip-link", help="last link of the chain, for branching URDFs (other branches are locked)")
+    add_robot_options(p, default_help=paper_setup.ROBOT, positional_alias=True)
     p.add_argument("--check", action="store_true", help="compare Y(q, dq, ddq) @ theta with pybullet.calculateInverseDynamics on random states")
     p.add_argument("--samples", type=int, default=200, help="random states for --check and the base parameters [200]")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random states [0]")
+    add_seed_option(p, "seed of the random states")
     p.add_argument("--json", action="store_true", help="print one JSON document instead of text")
     p.set_defaults(func=run)
 
@@ -27,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.model.base_parameters import compute_base_parameters
     from dynid_env.model.robots import load_robot
 
-    model = load_robot(args.robot, tip_link=args.tip_link)
+    model = load_robot(args.robot or paper_setup.ROBOT, tip_link=args.tip_link)
     base = compute_base_parameters(model, seed=args.seed)
     report = None
     if args.check:

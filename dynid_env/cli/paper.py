@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from dynid_env.cli._common import add_output_option, add_seed_option
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -16,9 +18,9 @@ def register(sub) -> None:
                     "noise sensitivity (Table 5) and validation (Table 6, Figures 7-8). Writes Markdown, CSV and PNG "
                     "to OUT, each table beside the paper's own numbers; OUT/README.md is the index.",
     )
-    p.add_argument("-o", "--out", type=Path, default=Path("runs/paper"), help="report folder [runs/paper]")
+    add_output_option(p, Path("runs/paper"), "report folder [runs/paper]", type=Path)
     p.add_argument("--quick", action="store_true", help="smoke version: 2 design starts, coarse design grid, 4 periods")
-    p.add_argument("--seed", type=int, default=0, help="seed of every start, trajectory and noise draw [0]")
+    add_seed_option(p, "seed of every start, trajectory and noise draw")
     p.add_argument("--starts", type=int, default=None, help="design starts per criterion [8; quick: 2]")
     p.add_argument("--source", choices=("pybullet", "model"), default="pybullet",
                    help="identification data from the simulated arm or from the model itself [pybullet]")
@@ -28,6 +30,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from dynid_env.paper.identification_study import PAPER_TABLE4, PAPER_TABLE6
     from dynid_env.paper.report import run_paper
 
     t0 = time.perf_counter()
@@ -43,11 +46,12 @@ def run(args: argparse.Namespace) -> int:
     t4 = s["identification"].get("table4", {})
     if t4:
         print("  mean relative std of the WLS estimates (%): "
-              + ", ".join(f"{k} {v['mean_rel_std']:.3g}" for k, v in t4.items()) + "  (paper: F1 1.41, F2 0.81, F3 1.67, F4 1.37)")
+              + ", ".join(f"{k} {v['mean_rel_std']:.3g}" for k, v in t4.items())
+              + "  (paper: " + ", ".join(f"{k} {v[-1]:g}" for k, v in PAPER_TABLE4.items()) + ")")
         worst_z = max(abs(z) for v in t4.values() for z in v["z"])
         print(f"  largest |estimate - truth| / std over all criteria and parameters: {worst_z:.2f}")
     t6 = s["identification"].get("table6", {})
     if t6:
         print("  validation RMS per joint (N m): " + ", ".join(f"{x:.4g}" for x in t6["validation_raw"])
-              + "  (paper: 0.235, 0.195)")
+              + "  (paper: " + ", ".join(f"{x:g}" for x in PAPER_TABLE6["validation"]) + ")")
     return 0

@@ -86,7 +86,7 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
     truth = model.dynid_truth
     variances = np.asarray(spec.levels[level], dtype=float)
     if variances.shape != (model.n_dof,):
-        raise ValueError(f"noise.levels[{level}] has {variances.size} variances, the robot {model.n_dof} joints")
+        raise ValueError(f"noise.variances[{level}] has {variances.size} variances, the robot {model.n_dof} joints")
     rng = np.random.default_rng(stable_seed(spec.seed, crit_key, level, trial))
     cache_key = ("W", crit_key, spec.robot, spec.model, repr(sorted(trajectory_dict.items())))
     if spec.source == "model":

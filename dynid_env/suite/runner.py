@@ -109,7 +109,7 @@ def check_suite(spec: SuiteSpec) -> None:
             except DynIdError as exc:
                 raise InputError(f"suite: {kind}[{i}] ({choice.key}): {exc}") from exc
     n_dof = _model(spec).n_dof
-    for where, values in ([(f"noise.levels[{i}]", v) for i, v in enumerate(spec.levels)]
+    for where, values in ([(f"noise.variances[{i}]", v) for i, v in enumerate(spec.levels)]
                           + [(f"noise.assumed[{i}]", v) for i, v in enumerate(spec.assumed) if v != "true"]
                           + [("design.sigma", spec.design_sigma)]):
         if len(values) != n_dof:

@@ -2,7 +2,12 @@
 
 Every key is documented in ``docs/compare.md``; an unknown key, a wrong type
 or an impossible value is an :class:`~dynid_env.errors.InputError` that names
-the key path (``noise.levels[1]``), what was expected and what came.
+the key path (``noise.variances[1]``), what was expected and what came.
+The defaults are the paper's setup (:mod:`dynid_env.paper_setup`).
+
+Deprecated keys still read for one release: ``noise.levels`` (now ``noise.variances``).
+:func:`load_suite` and :meth:`SuiteSpec.from_dict` append one sentence per deprecated key
+to ``notes`` when given (library code does not print; ``dynid compare`` shows them).
 """
 
 from __future__ import annotations
@@ -14,9 +19,14 @@ import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from dynid_env import paper_setup
 from dynid_env.errors import InputError
 
+__all__ = ["SCHEMA_VERSION", "DEPRECATED_KEYS", "PluginChoice", "SuiteSpec", "load_suite"]
+
 SCHEMA_VERSION = 1
+#: old key path -> new key path, still read for one release
+DEPRECATED_KEYS = {"noise.levels": "noise.variances"}
 
 
 def _fail(path: str, expected: str, got) -> InputError:
@@ -68,16 +78,16 @@ class SuiteSpec:
     """A validated comparison suite.  Build it with :func:`load_suite` or :meth:`from_dict`."""
 
     name: str
-    robot: str = "planar2"
+    robot: str = paper_setup.ROBOT
     model: str = "paper"              # "paper" (planar2's 9 parameters) or "base" (numerical base parameters)
-    harmonics: int = 5
-    period: float = 20.0
-    rate: float = 100.0
+    harmonics: int = paper_setup.N_HARMONICS
+    period: float = paper_setup.PERIOD
+    rate: float = paper_setup.RATE
     starts: int = 1
     design_sigma: tuple = ()          # per-joint variances used by F2-type criteria during design
     criteria: tuple = ()
     estimators: tuple = ()
-    levels: tuple = ()                # true per-joint noise variances of the simulated torques
+    levels: tuple = ()                # true per-joint noise variances of the simulated torques (noise.variances)
     assumed: tuple = ("true",)        # Sigma given to the estimators: "true" or per-joint variances
     source: str = "model"             # "model": torques from the model itself; "pybullet": simulated arm
     periods: int = 1
@@ -86,7 +96,8 @@ class SuiteSpec:
     output: str = ""
 
     @classmethod
-    def from_dict(cls, doc: dict, *, source_path: str | None = None) -> "SuiteSpec":
+    def from_dict(cls, doc: dict, *, source_path: str | None = None, notes: list | None = None) -> "SuiteSpec":
+        """Validate a parsed suite document; a deprecated key appends one sentence to ``notes``."""
         top = {"name": str, "robot": str, "model": str, "seed": int, "trajectory": dict, "design": dict,
                "criteria": list, "estimators": list, "noise": dict, "data": dict, "output": dict, "schema": int}
         _check_keys(doc, top, "")
@@ -102,7 +113,7 @@ class SuiteSpec:
         design = doc.get("design", {})
         _check_keys(design, {"starts": 1, "sigma": 1}, "design")
         noise = doc.get("noise", {})
-        _check_keys(noise, {"levels": 1, "assumed": 1}, "noise")
+        _check_keys(noise, {"variances": 1, "levels": 1, "assumed": 1}, "noise")
         data = doc.get("data", {})
         _check_keys(data, {"source": 1, "periods": 1, "trials": 1}, "data")
         out = doc.get("output", {})
@@ -126,10 +137,19 @@ class SuiteSpec:
                 outl.append(choice)
             return tuple(outl)
 
-        levels_raw = noise.get("levels", [[5.0832, 0.0499]])
+        key = "variances"
+        if "levels" in noise:
+            if "variances" in noise:
+                raise InputError("suite: noise: give noise.variances only (noise.levels is its deprecated "
+                                 "old name), got both")
+            key = "levels"
+            if notes is not None:
+                notes.append(f"suite key noise.levels is deprecated, use {DEPRECATED_KEYS['noise.levels']} "
+                             "(same value; the old key goes in the next release)")
+        levels_raw = noise.get(key, [list(paper_setup.SIGMA2)])
         if not isinstance(levels_raw, list) or not levels_raw:
-            raise _fail("noise.levels", "a non-empty list of per-joint variance lists", levels_raw)
-        levels = tuple(tuple(_variances(v, f"noise.levels[{i}]")) for i, v in enumerate(levels_raw))
+            raise _fail(f"noise.{key}", "a non-empty list of per-joint variance lists", levels_raw)
+        levels = tuple(tuple(_variances(v, f"noise.{key}[{i}]")) for i, v in enumerate(levels_raw))
         assumed_raw = noise.get("assumed", ["true"])
         if not isinstance(assumed_raw, list) or not assumed_raw:
             raise _fail("noise.assumed", "a non-empty list of \"true\" or per-joint variance lists", assumed_raw)
@@ -139,9 +159,10 @@ class SuiteSpec:
         if source not in ("model", "pybullet"):
             raise _fail("data.source", "'model' or 'pybullet'", source)
         spec = cls(
-            name=name, robot=_get(doc, "robot", str, "planar2", ""), model=model,
-            harmonics=_get(traj, "harmonics", int, 5, "trajectory"), period=_get(traj, "period", float, 20.0, "trajectory"),
-            rate=_get(traj, "rate", float, 100.0, "trajectory"), starts=_get(design, "starts", int, 1, "design"),
+            name=name, robot=_get(doc, "robot", str, paper_setup.ROBOT, ""), model=model,
+            harmonics=_get(traj, "harmonics", int, paper_setup.N_HARMONICS, "trajectory"),
+            period=_get(traj, "period", float, paper_setup.PERIOD, "trajectory"),
+            rate=_get(traj, "rate", float, paper_setup.RATE, "trajectory"), starts=_get(design, "starts", int, 1, "design"),
             design_sigma=design_sigma, criteria=choices("criteria"), estimators=choices("estimators"),
             levels=levels, assumed=assumed, source=source, periods=_get(data, "periods", int, 1, "data"),
             trials=_get(data, "trials", int, 10, "data"), seed=_get(doc, "seed", int, 0, ""),
@@ -183,8 +204,8 @@ def _missing(path: str):
     raise InputError(f"suite: {path} is required")
 
 
-def load_suite(path) -> SuiteSpec:
-    """Read and validate a suite TOML file."""
+def load_suite(path, *, notes: list | None = None) -> SuiteSpec:
+    """Read and validate a suite TOML file; deprecated keys append one sentence each to ``notes``."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"suite file not found: {str(path)!r}")
@@ -192,4 +213,4 @@ def load_suite(path) -> SuiteSpec:
         doc = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"suite: {path}: not valid TOML ({exc})") from exc
-    return SuiteSpec.from_dict(doc, source_path=str(path))
+    return SuiteSpec.from_dict(doc, source_path=str(path), notes=notes)

@@ -16,23 +16,23 @@ def test_pipeline_on_a_urdf_path_needs_the_robot_only_once(tmp_path, monkeypatch
     work.mkdir(), elsewhere.mkdir()
     shutil.copy(builtin_urdf_path("planar2"), work / "my_arm.urdf")
     monkeypatch.chdir(work)
-    assert main(["design", "my_arm.urdf", "-c", "dopt", "-N", "3", "-T", "10", "--rate", "10", "--starts", "1",
-                 "--maxiter", "30", "--out", "design", "--quiet"]) == 0
+    assert main(["design", "-r", "my_arm.urdf", "-c", "dopt", "-N", "3", "-T", "10", "--rate", "10", "--starts", "1",
+                 "--maxiter", "30", "-o", "design", "--quiet"]) == 0
     meta = json.loads((work / "design" / "trajectory.json").read_text())["metadata"]
     assert meta["robot"] == str((work / "my_arm.urdf").resolve()) and meta["model"] == "BaseParameterModel"
     monkeypatch.chdir(elsewhere)  # relative paths of the first folder no longer resolve
     traj = str(work / "design" / "trajectory.json")
-    assert main(["collect", traj, "-o", "ident.npz", "--periods", "3", "--noise", "0.05", "--seed", "1",
+    assert main(["collect", traj, "-o", "ident.npz", "--periods", "3", "--noise-std", "0.05", "--seed", "1",
                  "--quiet"]) == 0
-    assert main(["collect", traj, "-o", "val.npz", "--periods", "1", "--noise", "0.05", "--seed", "2",
+    assert main(["collect", traj, "-o", "val.npz", "--periods", "1", "--noise-std", "0.05", "--seed", "2",
                  "--quiet"]) == 0
     # the noise measured on a random trajectory (docs/your-arm.md, paper 4.2)
     monkeypatch.chdir(work)
-    assert main(["design", "my_arm.urdf", "--random", "0.8", "-N", "3", "-T", "10", "--rate", "10", "--seed", "4",
+    assert main(["design", "--robot", "my_arm.urdf", "--random", "0.8", "-N", "3", "-T", "10", "--rate", "10", "--seed", "4",
                  "--out", "random", "--quiet"]) == 0
     monkeypatch.chdir(elsewhere)
     assert main(["collect", str(work / "random" / "trajectory.json"), "-o", "noise.npz", "--periods", "2",
-                 "--noise", "0.05", "--seed", "3", "--quiet"]) == 0
+                 "--noise-var", "0.0025", "--seed", "3", "--quiet"]) == 0
     capsys.readouterr()
     assert main(["identify", "ident.npz", "--noise-from", "noise.npz", "-o", "result.json"]) == 0
     assert f"of {(work / 'my_arm.urdf').resolve()} (base parameters)" in capsys.readouterr().out

@@ -15,8 +15,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_cli_design_writes_every_output(tmp_path, capsys):
     out = tmp_path / "d"
-    rc = main(["design", "--criterion", "F4", "--option", "omega2=-70", "--rate", "10", "--sigma", "0.50832,0.00499",
-               "--starts", "2", "--seed", "1", "--maxiter", "80", "--csv-rate", "50", "--out", str(out)])
+    rc = main(["design", "--criterion", "F4", "--option", "omega2=-70", "--rate", "10", "--noise-var", "0.50832,0.00499",
+               "--starts", "2", "--seed", "1", "--maxiter", "80", "--csv-rate", "50", "-o", str(out)])
     assert rc == 0
     err = capsys.readouterr().err
     assert "start 1/2" in err and "start 2/2" in err
@@ -45,7 +45,7 @@ def test_cli_design_errors_are_one_line(tmp_path, capsys):
 def test_cli_design_help_explains_options():
     out = subprocess.run([sys.executable, "-m", "dynid_env.cli", "design", "--help"], capture_output=True,
                          text=True, cwd=ROOT, check=True).stdout
-    for flag in ("--criterion", "--option", "--harmonics", "--period", "--rate", "--velocity-limit", "--sigma",
+    for flag in ("--criterion", "--option", "--harmonics", "--period", "--rate", "--velocity-limit", "--noise-var",
                  "--starts", "--seed", "--out", "summary.json"):
         assert flag in out
 

@@ -39,7 +39,7 @@ def test_fill_outside_zero_one_is_refused():
 
 def test_dynid_design_random(tmp_path, capsys):
     out = tmp_path / "rnd"
-    assert main(["design", "planar2", "--random", "0.6", "--seed", "2", "--out", str(out)]) == 0
+    assert main(["design", "-r", "planar2", "--random", "0.6", "--seed", "2", "-o", str(out)]) == 0
     assert "random trajectory (seed 2, 0.6 of the limits)" in capsys.readouterr().out
     record = json.loads((out / "trajectory.json").read_text())
     assert record["metadata"]["random_fill"] == 0.6 and record["metadata"]["robot"] == "planar2"

@@ -16,7 +16,7 @@ def test_collect_writes_a_recording_with_progress(tmp_path, capsys):
     traj = tmp_path / "traj.json"
     excitation(2, 1.0).save_json(traj)
     out = tmp_path / "rec.npz"
-    assert main(["collect", str(traj), "-o", str(out), "--periods", "2", "--noise", "paper", "--seed", "1"]) == 0
+    assert main(["collect", str(traj), "-o", str(out), "--periods", "2", "--noise-var", "paper", "--seed", "1"]) == 0
     captured = capsys.readouterr()
     assert "period 1/2 done" in captured.err and "period 2/2 done" in captured.err
     assert "wrote" in captured.out and "200 samples x 2 joints, 2 periods at 100 Hz" in captured.out

@@ -43,7 +43,7 @@ def test_identify_then_validate(files, capsys):
 
 def test_identify_estimator_options_and_errors(files, capsys):
     out = files["dir"] / "r_rls.json"
-    assert main(["identify", files["ident"], "--sigma2", "5.0832", "0.0499", "--estimator", "rls",
+    assert main(["identify", files["ident"], "--noise-var", "5.0832,0.0499", "--estimator", "rls",
                  "--option", "forgetting=1.0", "-o", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["estimator_options"] == {"forgetting": 1.0}
     assert main(["identify", files["ident"], "--estimator", "wsl"]) == 2
@@ -56,10 +56,10 @@ def test_identify_estimator_options_and_errors(files, capsys):
 
 def test_one_sigma2_value_serves_every_joint(files, capsys):
     out = files["dir"] / "r_one.json"
-    assert main(["identify", files["ident"], "--sigma2", "0.7", "-o", str(out)]) == 0
+    assert main(["identify", files["ident"], "--noise-var", "0.7", "-o", str(out)]) == 0
     assert json.loads(out.read_text())["sigma2_assumed"] == [0.7, 0.7]
-    assert main(["identify", files["ident"], "--sigma2", "0.7", "0.1", "0.2"]) == 2
-    assert "sigma2 per joint of shape (2,), got (3,)" in capsys.readouterr().err
+    assert main(["identify", files["ident"], "--noise-var", "0.7,0.1,0.2"]) == 2
+    assert "--noise-var: expected 1 or 2 comma-separated variances (N^2 m^2) for planar2's 2 joints, got 3" in capsys.readouterr().err
 
 
 def test_study_writes_tables_and_figures(tmp_path):
@@ -91,7 +91,7 @@ def test_identify_takes_the_robot_from_the_recording(tmp_path, capsys):
     rec.metadata["robot"] = "kuka_iiwa"
     path = rec.save(tmp_path / "kuka.npz")
     out = tmp_path / "kuka.json"
-    assert main(["identify", str(path), "--sigma2", "0.01", "-o", str(out)]) == 0
+    assert main(["identify", str(path), "--noise-var", "0.01", "-o", str(out)]) == 0
     assert "of kuka_iiwa (base parameters)" in capsys.readouterr().out
     res = json.loads(out.read_text())
     assert res["model"]["robot"] == "kuka_iiwa" and res["model"]["kind"] == "base" and len(res["theta"]) == 57
@@ -99,18 +99,18 @@ def test_identify_takes_the_robot_from_the_recording(tmp_path, capsys):
     assert np.abs(z).max() < 4.5
     rec.metadata["robot"] = "xarm6"
     mixed = rec.save(tmp_path / "xarm.npz")
-    assert main(["identify", str(path), str(mixed), "--sigma2", "0.01"]) == 2
+    assert main(["identify", str(path), str(mixed), "--noise-var", "0.01"]) == 2
     assert "different robots ['kuka_iiwa', 'xarm6']" in capsys.readouterr().err
 
 
 def test_the_reference_column_says_truth_only_for_simulated_data(files, tmp_path, capsys):
     from dynid_env.experiment.recording import Recording
 
-    assert main(["identify", files["ident"], "--sigma2", "5.0832", "0.0499", "-o", str(tmp_path / "a.json")]) == 0
+    assert main(["identify", files["ident"], "--noise-var", "5.0832,0.0499", "-o", str(tmp_path / "a.json")]) == 0
     assert "| truth |" in capsys.readouterr().out  # made by the model itself
     rec = Recording.load(files["ident"])
     rec.metadata = {"backend": "network", "deterministic": False}  # as a real arm's recording says
     path = rec.save(tmp_path / "real.npz")
-    assert main(["identify", str(path), "--sigma2", "5.0832", "0.0499", "-o", str(tmp_path / "b.json")]) == 0
+    assert main(["identify", str(path), "--noise-var", "paper", "-o", str(tmp_path / "b.json")]) == 0
     out = capsys.readouterr().out
     assert "| URDF |" in out and "truth" not in out

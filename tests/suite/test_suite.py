@@ -145,7 +145,7 @@ trials = 2
      r"estimators\[1\] \(no_such_estimator\): unknown estimator 'no_such_estimator'"),
     ({"criteria": [{"name": "hadamrd"}]}, r"criteria\[0\] \(hadamrd\): unknown criterion 'hadamrd'; did you mean 'hadamard'"),
     ({"criteria": [{"name": "cond_dopt", "options": {"omega": -75}}]}, r"criteria\[0\] .*omega"),
-    ({"noise": {"levels": [[1.0, 1.0, 1.0]]}}, r"noise.levels\[0\] has 3 variances; robot 'planar2' has 2 joints"),
+    ({"noise": {"variances": [[1.0, 1.0, 1.0]]}}, r"noise.variances\[0\] has 3 variances; robot 'planar2' has 2 joints"),
 ])
 def test_what_no_cell_could_run_is_refused_before_any_cell(tmp_path, change, match):
     with pytest.raises(InputError, match=match):

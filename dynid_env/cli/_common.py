@@ -1,0 +1,197 @@
+"""The options every ``dynid`` sub-command spells the same way (docs/cli.md).
+
+* ``-r/--robot ROBOT`` (built-in name or URDF path) and ``--tip-link LINK``;
+* ``-o/--out PATH``, the file or folder a command writes;
+* ``--noise-var V[,V...]`` (per-joint torque-noise variances, N^2 m^2) or ``--noise-std S[,S...]``
+  (standard deviations, N m): one value serves every joint, else one per joint; ``paper`` is the
+  paper's :data:`dynid_env.paper_setup.SIGMA2`; ``off`` (zero noise) where a command allows it;
+* ``--seed N``.
+
+The spellings of earlier releases (positional robot, ``--sigma``, ``--sigma2``, ``--noise``,
+``--output``, design's ``-o KEY=VALUE``) still parse to the same values for one release; they are
+hidden from ``--help`` and print one deprecation line on stderr naming the new spelling.  That
+line is not a Python warning: the command line talks to a person, and a warning would be lost
+(or, under ``-W error``, be fatal) for a spelling that still works.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from dynid_env import paper_setup
+from dynid_env.errors import InputError
+
+__all__ = [
+    "add_robot_options", "add_output_option", "add_noise_options", "add_seed_option",
+    "parse_noise_level", "noise_variances", "announce_deprecated",
+]
+
+ROBOT_HELP = "built-in robot name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path"
+_SEEN = "_dynid_deprecated"  # namespace attribute: the old spellings already announced
+
+
+def announce_deprecated(namespace, old: str, new: str) -> None:
+    """Print one line on stderr saying ``old`` is deprecated in favour of ``new`` (once per parse)."""
+    seen = getattr(namespace, _SEEN, None)
+    if seen is None:
+        seen = set()
+        setattr(namespace, _SEEN, seen)
+    if old in seen:
+        return
+    seen.add(old)
+    print(f"dynid: warning: {old} is deprecated, use {new} (the old spelling goes in the next release)",
+          file=sys.stderr)
+
+
+class _Deprecated(argparse.Action):
+    """A hidden old spelling: announces ``new`` and stores ``convert(values)`` in ``dest``."""
+
+    def __init__(self, option_strings, dest, *, new: str, old: str | None = None, convert=None, **kw):
+        kw.setdefault("help", argparse.SUPPRESS)
+        super().__init__(option_strings, dest, **kw)
+        self.new, self.old, self.convert = new, old, convert
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        announce_deprecated(namespace, self.old or option_string, self.new)
+        setattr(namespace, self.dest, self.convert(values) if self.convert else values)
+
+
+class _RobotOption(argparse.Action):
+    """``-r/--robot``: a second, different robot (also through the old positional) is an error."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        before = getattr(namespace, self.dest, None)
+        if before is not None and before != values:
+            raise argparse.ArgumentError(self, f"two robots given: {before!r} and {values!r}")
+        setattr(namespace, self.dest, values)
+
+
+class _LegacyRobot(argparse.Action):
+    """The positional ROBOT of earlier releases (design, model)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if values is None:  # argparse calls an absent optional positional with its default
+            return
+        announce_deprecated(namespace, "the positional ROBOT", "-r/--robot ROBOT")
+        before = getattr(namespace, "robot", None)
+        if before is not None and before != values:
+            raise argparse.ArgumentError(self, f"two robots given: {before!r} and {values!r}")
+        namespace.robot = values
+
+
+def add_robot_options(parser, *, default_help: str, positional_alias: bool = False) -> None:
+    """``-r/--robot ROBOT`` and ``--tip-link LINK`` (both default to ``None``: each command says what
+    it falls back on in ``default_help``); ``positional_alias`` keeps the old positional ROBOT."""
+    if positional_alias:
+        parser.add_argument("legacy_robot", nargs="?", default=None, action=_LegacyRobot, help=argparse.SUPPRESS)
+    parser.add_argument("-r", "--robot", metavar="ROBOT", default=None, action=_RobotOption,
+                        help=f"{ROBOT_HELP} [{default_help}]")
+    parser.add_argument("--tip-link", metavar="LINK", default=None,
+                        help="last link of the chain, for branching URDFs (other branches are locked)")
+
+
+class _OutOrDesignOption(argparse.Action):
+    """``-o`` of ``dynid design``: the output, except ``-o KEY=VALUE`` (the old ``--option``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if option_string == "-o" and "=" in values:
+            announce_deprecated(namespace, "-o KEY=VALUE", "--option KEY=VALUE")
+            items = list(getattr(namespace, "option", None) or [])
+            namespace.option = items + [values]
+            return
+        setattr(namespace, self.dest, values)
+
+
+def add_output_option(parser, default, help: str, *, type=None, old_output: bool = False,
+                      option_in_o: bool = False) -> None:
+    """``-o/--out PATH`` into ``args.out``.  ``old_output`` keeps the hidden ``--output``;
+    ``option_in_o`` makes ``-o KEY=VALUE`` the deprecated design ``--option``."""
+    kw = {"type": type} if type is not None else {}
+    action = _OutOrDesignOption if option_in_o else "store"
+    parser.add_argument("-o", "--out", dest="out", default=default, metavar="PATH", action=action, help=help, **kw)
+    if old_output:
+        parser.add_argument("--output", dest="out", action=_Deprecated, new="-o/--out", **kw)
+
+
+def add_seed_option(parser, help: str, default: int = 0) -> None:
+    parser.add_argument("--seed", type=int, default=default, help=f"{help} [{default}]")
+
+
+def _comma_join(values) -> str:
+    return ",".join(v.strip(",") for v in values)
+
+
+def add_noise_options(parser, *, default_help: str, off: bool = False,
+                      old: tuple[str, ...] = ()):
+    """``--noise-var`` / ``--noise-std`` (mutually exclusive) into ``args.noise_var`` /
+    ``args.noise_std`` as text, read with :func:`noise_variances`.  ``old`` lists the hidden old
+    spellings this command had: ``--sigma`` and ``--sigma2`` (variances, space or comma lists),
+    ``--noise`` (standard deviations).  Returns the group, so a command can add another source."""
+    paper = ",".join(f"{v:g}" for v in paper_setup.SIGMA2)
+    words = f"'paper' (the paper's {paper})" + (", 'off'" if off else "")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--noise-var", metavar="V[,V...]", default=None,
+                       help="per-joint torque-noise variances in N^2 m^2: one value for every joint or one per "
+                            f"joint, comma separated, or {words} [{default_help}]")
+    group.add_argument("--noise-std", metavar="S[,S...]", default=None,
+                       help="the same as standard deviations in N m (S^2 = V)")
+    for name in old:
+        if name in ("--sigma", "--sigma2"):
+            group.add_argument(name, dest="noise_var", nargs="+", action=_Deprecated, new="--noise-var",
+                               convert=_comma_join)
+        elif name == "--noise":
+            group.add_argument(name, dest="noise_std", action=_Deprecated, new="--noise-std")
+        else:  # pragma: no cover - a programming error in a command module
+            raise ValueError(f"unknown old noise spelling {name!r}")
+    return group
+
+
+def parse_noise_level(text: str, n_dof: int, *, option: str = "--noise-var", std: bool = False,
+                      allow_off: bool = False, robot: str | None = None) -> tuple[float, ...]:
+    """The per-joint torque-noise VARIANCES (N^2 m^2) that ``text`` gives for ``n_dof`` joints.
+
+    ``text`` is one number (every joint), ``n_dof`` comma-separated numbers, ``paper``
+    (:data:`~dynid_env.paper_setup.SIGMA2`, a 2-joint arm) or, with ``allow_off``, ``off``
+    (zeros).  With ``std`` the numbers are standard deviations (N m) and are squared.  Values
+    must be finite and > 0 (>= 0 with ``allow_off``).  The :class:`InputError` names ``option``,
+    what was expected and what came.
+    """
+    unit = "standard deviations (N m)" if std else "variances (N^2 m^2)"
+    who = f"{robot}'s {n_dof} joints" if robot else f"the robot's {n_dof} joints"
+    word = str(text).strip().lower()
+    if allow_off and word in ("off", "none"):
+        return (0.0,) * n_dof
+    if word == "paper":
+        if n_dof != len(paper_setup.SIGMA2):
+            raise InputError(f"{option} paper is the paper's {len(paper_setup.SIGMA2)} per-joint variances "
+                             f"{paper_setup.SIGMA2} for its 2-joint arm, but {who}: give 1 or {n_dof} values")
+        return tuple(float(v) for v in paper_setup.SIGMA2)
+    words = "'paper'" + (" or 'off'" if allow_off else "")
+    try:
+        values = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        raise InputError(f"{option}: expected per-joint {unit} as one number or comma-separated numbers, "
+                         f"or {words}, got {text!r}") from None
+    if len(values) == 1:
+        values = values * n_dof
+    if len(values) != n_dof:
+        raise InputError(f"{option}: expected 1 or {n_dof} comma-separated {unit} for {who}, "
+                         f"got {len(values)} ({text!r})")
+    for j, v in enumerate(values):
+        if not math.isfinite(v) or v < 0 or (v == 0 and not allow_off):
+            bound = ">= 0" if allow_off else "> 0"
+            raise InputError(f"{option}: expected finite {unit} {bound}, got {v!r} for joint {j + 1} ({text!r})")
+    return tuple(v * v for v in values) if std else tuple(values)
+
+
+def noise_variances(args, n_dof: int, *, allow_off: bool = False, robot: str | None = None):
+    """The variances ``--noise-var`` or ``--noise-std`` give (see :func:`parse_noise_level`), or
+    ``None`` when neither was given."""
+    if getattr(args, "noise_std", None) is not None:
+        return parse_noise_level(args.noise_std, n_dof, option="--noise-std", std=True, allow_off=allow_off,
+                                 robot=robot)
+    if getattr(args, "noise_var", None) is not None:
+        return parse_noise_level(args.noise_var, n_dof, option="--noise-var", allow_off=allow_off, robot=robot)
+    return None
