@@ -238,3 +238,43 @@ def test_compare_prints_the_suite_deprecation_line(tmp_path, monkeypatch, capsys
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("dynid compare: warning: suite key noise.levels is deprecated, use noise.variances")
     assert err[1] == "dynid compare: error: stopped before running 'grammar'"
+
+
+def documented_command_lines():
+    """Every ``dynid ...`` line in the fenced code blocks of README.md and docs/*.md (synopses with
+    ``[...]`` and printed output such as ``dynid collect: period 1/15`` left out)."""
+    import shlex
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    for page in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        fenced, pending = False, ""
+        for line in page.read_text().splitlines():
+            if line.lstrip().startswith("```"):
+                fenced = not fenced
+                continue
+            text = pending + line.strip().removeprefix("$ ")
+            if not fenced or not text.startswith("dynid "):
+                pending = ""
+                continue
+            if text.endswith("\\"):
+                pending = text[:-1] + " "
+                continue
+            pending = ""
+            if "[" in text or ": " in text.split("#")[0]:  # a synopsis, or what a command printed
+                continue
+            words = shlex.split(text, comments=True)
+            if "--help" in words:
+                continue
+            yield pytest.param(words[1:], id=f"{page.name}: {' '.join(words[:4])}")
+    from dynid_env.cli.design import EPILOG  # the examples `dynid design --help` prints
+
+    for line in EPILOG.splitlines():
+        if line.startswith("  dynid "):
+            yield pytest.param(shlex.split(line, comments=True)[1:], id=f"design --help: {line.strip()[:40]}")
+
+
+@pytest.mark.parametrize("argv", list(documented_command_lines()))
+def test_documented_command_lines_use_the_current_grammar(argv, capsys):
+    build_parser().parse_args(argv)  # a parse error exits
+    assert capsys.readouterr().err == ""  # no deprecated spelling
