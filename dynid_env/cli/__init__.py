@@ -3,7 +3,9 @@
 Each sub-command lives in its own module of this package and exposes
 ``register(subparsers)``, which adds an :mod:`argparse` parser whose
 ``func(args) -> int`` runs it.  Modules are discovered, so adding a command
-touches no other file.  Library code never prints or exits; this boundary
+touches no other file; modules whose name starts with ``_`` are helpers, not
+commands (``_common``: the options every command shares, see docs/cli.md;
+``_progress``: the progress display).  Library code never prints or exits; this boundary
 catches :class:`~dynid_env.errors.DynIdError`, prints one line and exits 2.
 """
 

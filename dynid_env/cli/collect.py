@@ -24,6 +24,8 @@ reason in ``metadata["stop_reason"]``; the exit status is then 2.
 
 from __future__ import annotations
 
+__all__ = ["register", "run", "parse_noise"]
+
 import argparse
 import math
 import sys

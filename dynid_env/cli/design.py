@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+__all__ = ["register", "run", "build_setting", "parse_options"]
+
 import argparse
 import json
 import sys

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+__all__ = ["register", "run", "add_processing_arguments", "settings_from_args", "recorded_robot", "parse_options"]
+
 import argparse
 import json
 from pathlib import Path
