@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     sigma2 = np.array([5.0832, 0.0499])
     pm = resolve_model("planar2", "paper")
     pm.limits = load_robot("planar2").limits
-    truth = pm.dynid_truth
+    truth = pm.theta
     t0 = time.perf_counter()
     f4 = design_trajectory(pm, "F4", options={"omega2": -75.0}, Sigma=sigma2, starts=1, seed=args.seed).trajectory
     print(f"F4 design: {time.perf_counter() - t0:.1f} s")

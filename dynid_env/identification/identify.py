@@ -2,11 +2,16 @@ r"""Identification glue: recordings + model + processing + estimator name -> :cl
 
 ::
 
+    from dynid_env import paper_setup
     from dynid_env.identification.identify import identify, resolve_model
     model = resolve_model("planar2", "paper")          # the paper's 9 base parameters
-    result = identify(recording, model, ProcessingSettings.paper(20.0), estimator="wls",
-                      sigma2=[5.0832, 0.0499])
+    result = identify(recording, model, ProcessingSettings.paper(paper_setup.PERIOD), estimator="wls",
+                      sigma2=paper_setup.SIGMA2)
     result.save_json("result.json")
+
+The model is any :class:`~dynid_env.model.contract.LinearModel`; the result records its
+:attr:`~dynid_env.model.contract.LinearModel.spec` (as a dict) and its own parameters
+:attr:`~dynid_env.model.contract.LinearModel.theta` (as ``truth``).
 
 The estimator is looked up by name in the plugin host (``ols``, ``wls``,
 ``cwls``, ``rls``, ``ekf`` or any third-party plugin); it receives one
@@ -18,7 +23,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -27,27 +32,31 @@ from dynid_env.plugins.estimator import IdentificationData
 
 from dynid_env.errors import InputError, RecordingError
 from dynid_env.json_safe import to_jsonable
+from dynid_env.model.contract import MODEL_KINDS, LinearModel, ModelSpec
+from dynid_env.paper_setup import ROBOT as PAPER_ROBOT, is_paper_robot
 from dynid_env.processing.pipeline import ProcessedData, ProcessingSettings, process_recording
 
 __all__ = ["IdentificationResult", "identify", "build_data", "resolve_model", "expand_sigma", "MODEL_KINDS",
-           "RESULT_FORMAT"]
+           "RESULT_FORMAT", "ModelSpec", "default_model_kind", "nonnegative_names"]
 
 RESULT_FORMAT = "dynid-env/identification-result"
-MODEL_KINDS = ("paper", "base", "standard")
 
 
 def default_model_kind(robot: str) -> str:
     """``"paper"`` (its 9 parameters) for the built-in planar2, ``"base"`` for any other arm."""
-    return "paper" if robot == "planar2" else "base"
+    return "paper" if is_paper_robot(robot) else "base"
 
 
-def resolve_model(robot: str = "planar2", kind: str = "paper", *, tip_link: str | None = None):
+def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: str | None = None) -> LinearModel:
     """The linear model to identify: ``kind`` = ``"paper"`` (planar2's 9 parameters, paper §4.1),
-    ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks)."""
+    ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks).
+
+    The model's ``spec`` is ``ModelSpec(robot, kind, tip_link)`` and its ``theta`` the robot's
+    nominal (URDF) parameters in that parameter set: the truth of a simulation.
+    """
     from dynid_env.model.robots import load_robot
 
-    if kind not in MODEL_KINDS:
-        raise InputError(f"model kind must be one of {MODEL_KINDS}, got {kind!r}")
+    spec = ModelSpec(robot=str(robot), kind=kind, tip_link=tip_link)  # checks kind
     robot_model = load_robot(robot, tip_link=tip_link)
     if kind == "paper":
         from dynid_env.model.planar2_paper import Planar2PaperModel
@@ -55,25 +64,21 @@ def resolve_model(robot: str = "planar2", kind: str = "paper", *, tip_link: str 
         if robot_model.n_dof != 2:
             raise InputError(f"the paper's model is for the planar 2-DOF arm; {robot!r} has {robot_model.n_dof} joints. "
                              "Use kind='base'")
-        model = Planar2PaperModel.for_robot(robot_model)
-        truth = model.from_standard(robot_model.theta, param_names=robot_model.param_names)
-    elif kind == "base":
+        return Planar2PaperModel.for_robot(robot_model, spec=spec)
+    if kind == "base":
         from dynid_env.model.base_parameters import compute_base_parameters
 
-        model = compute_base_parameters(robot_model, seed=0)
-        truth = model.from_standard(robot_model.theta)
-    else:
-        model, truth = robot_model, robot_model.theta
-    model.dynid_spec = {"robot": str(robot), "kind": kind, "tip_link": tip_link}
-    model.dynid_truth = np.asarray(truth, dtype=float)
-    return model
+        return replace(compute_base_parameters(robot_model, seed=0), spec=spec)
+    return replace(robot_model, spec=spec)
 
 
 def nonnegative_names(model) -> list[str]:
     """Parameters physically ``>= 0`` in ``model`` (friction; the paper set's inertias p1, p3)."""
+    from dynid_env.model.planar2_paper import PARAM_NAMES
+
     names = list(model.param_names)
-    spec = getattr(model, "dynid_spec", {})
-    if spec.get("kind") == "paper" or names == ["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8", "p9"]:
+    spec = getattr(model, "spec", None)  # None too for a model outside the contract
+    if (spec is not None and spec.kind == "paper") or names == PARAM_NAMES:
         return ["p1", "p3", "p6", "p7", "p8", "p9"]
     return [n for n in names if n.upper().startswith(("FV", "FC"))]
 
@@ -135,8 +140,10 @@ class IdentificationResult:
     ``theta`` (N,), ``cov`` (N, N), ``std`` and ``rel_std`` (%) per parameter,
     ``sigma2`` (n_dof,) per-joint residual variances, ``sigma2_assumed`` the
     noise variances given to the estimator (None = estimated), ``processing``
-    the :class:`ProcessingSettings`, ``model`` the model spec (robot, kind),
-    ``truth`` the true parameters when known (simulation).
+    the :class:`ProcessingSettings`, ``model`` the model's
+    :class:`~dynid_env.model.contract.ModelSpec` as a dict (``{}`` for a model built by hand),
+    ``truth`` the model's own parameters (its ``theta``: the truth in simulation, the URDF's
+    values for a real arm), None when unknown.
     """
 
     estimator: str
@@ -294,6 +301,16 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
     return IdentificationResult(
         estimator=cls.name, estimator_options=options, param_names=list(data.param_names), theta=est.theta_,
         cov=est.cov_, rel_std=est.rel_std_, sigma2=est.sigma2_, processing=processed[0].settings,
-        model=dict(getattr(model, "dynid_spec", {})), sigma2_assumed=s2, n_samples=data.n_samples,
-        n_periods=n_periods, truth=getattr(model, "dynid_truth", None), extras=extras,
+        model=_spec_dict(model), sigma2_assumed=s2, n_samples=data.n_samples,
+        n_periods=n_periods, truth=_own_theta(model), extras=extras,
     )
+
+
+def _spec_dict(model) -> dict:
+    spec = getattr(model, "spec", None)  # a model outside the LinearModel contract has none
+    return {} if spec is None else spec.to_dict()
+
+
+def _own_theta(model):
+    theta = getattr(model, "theta", None)  # idem
+    return None if theta is None else np.array(theta, dtype=float)

@@ -34,7 +34,11 @@ import numpy as np
 import scipy.linalg
 
 from dynid_env.errors import InputError, RankDeficientError
-from dynid_env.input_checks import as_float_array
+from dynid_env.input_checks import as_float_array, check_finite, check_states
+from dynid_env.model.contract import ModelSpec
+from dynid_env.model.regressor_derivatives import generic_state_derivatives
+
+__all__ = ["BaseParameterModel", "compute_base_parameters", "random_states"]
 
 
 def random_states(model, n_samples: int, rng: np.random.Generator):
@@ -61,6 +65,12 @@ class BaseParameterModel:
         other parameters are regrouped into it (``ZZ1R``).
     expressions : one string per base parameter, e.g. ``"ZZ1R = ZZ1 + 0.09*M2"``.
     rank_tolerance : the ``rtol`` used.
+    unidentifiable : names of the standard parameters that affect no torque at all.
+    spec : :class:`~dynid_env.model.contract.ModelSpec` when made by
+        :func:`~dynid_env.identification.identify.resolve_model` (kind ``"base"``), else None.
+
+    It implements :class:`~dynid_env.model.contract.LinearModel`; :attr:`theta` is the base
+    vector of the standard model's nominal parameters.
     """
 
     model: object
@@ -71,6 +81,12 @@ class BaseParameterModel:
     expressions: list[str]
     rank_tolerance: float
     unidentifiable: list[str] = field(default_factory=list)
+    spec: ModelSpec | None = None
+
+    @property
+    def name(self) -> str:
+        """The standard model's robot name."""
+        return self.model.name
 
     @property
     def n_dof(self) -> int:
@@ -82,6 +98,7 @@ class BaseParameterModel:
 
     @property
     def limits(self):
+        """The standard model's :class:`~dynid_env.model.robot_model.JointLimits`."""
         return self.model.limits
 
     def regressor(self, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
@@ -89,13 +106,22 @@ class BaseParameterModel:
         return self.model.regressor(q, dq, ddq, sign_eps=sign_eps)[:, :, self.index]
 
     def observation_matrix(self, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
-        Y = self.regressor(q, dq, ddq, sign_eps=sign_eps)
-        return Y.reshape(-1, Y.shape[-1])
+        """Stacked base observation matrix ``W`` of shape (M * n_dof, n_base), sample-major."""
+        return self.regressor(q, dq, ddq, sign_eps=sign_eps).reshape(-1, self.n_params)
 
-    def inverse_dynamics(self, q, dq, ddq, theta) -> np.ndarray:
-        """Torques (M, n_dof) for base parameters ``theta`` (n_base,)."""
-        beta = as_float_array(theta, "beta", shape=(self.n_params,))
+    def inverse_dynamics(self, q, dq, ddq, theta=None) -> np.ndarray:
+        """Torques (M, n_dof) for base parameters ``theta`` (n_base,), default :attr:`theta`."""
+        if theta is None:
+            beta = self.theta
+        else:
+            beta = check_finite(as_float_array(theta, "theta", shape=(self.n_params,)), "theta", self.param_names)
         return self.regressor(q, dq, ddq) @ beta
+
+    def regressor_state_derivatives(self, q, dq, ddq, *, sign_eps: float) -> tuple[np.ndarray, np.ndarray]:
+        """``Y`` (M, n_dof, n_base) and ``D`` (3 n_dof, M, n_dof, n_base) by complex step
+        (:func:`~dynid_env.model.regressor_derivatives.generic_state_derivatives`)."""
+        q, dq, ddq = check_states(q, dq, ddq, self.n_dof)
+        return generic_state_derivatives(self, q, dq, ddq, sign_eps=sign_eps)
 
     def from_standard(self, theta) -> np.ndarray:
         """Base parameters ``beta`` (n_base,) of a standard vector ``theta``."""
@@ -103,9 +129,14 @@ class BaseParameterModel:
         return theta[self.index] + self.K @ theta[self.dependent]
 
     @property
-    def true_params(self) -> np.ndarray:
-        """Base parameters of the model's nominal standard parameters."""
+    def theta(self) -> np.ndarray:
+        """Base parameters (n_base,) of the standard model's nominal parameters."""
         return self.from_standard(self.model.theta)
+
+    @property
+    def true_params(self) -> np.ndarray:
+        """The same as :attr:`theta` (the older name)."""
+        return self.theta
 
     def table(self) -> str:
         """A Markdown table of the base parameters and their definitions."""

@@ -38,7 +38,12 @@ from __future__ import annotations
 import numpy as np
 
 from dynid_env.errors import InputError
-from dynid_env.input_checks import check_states
+from dynid_env.input_checks import as_float_array, check_finite, check_states
+from dynid_env.model.contract import ModelSpec
+from dynid_env.model.regressor_derivatives import planar2_paper_state_derivatives
+from dynid_env.paper_setup import ROBOT as PAPER_ROBOT
+
+__all__ = ["Planar2PaperModel", "PARAM_NAMES", "PARAM_EXPRESSIONS"]
 
 PARAM_NAMES = ["p1", "p2", "p3", "p4", "p5", "p6", "p7", "p8", "p9"]
 PARAM_EXPRESSIONS = [
@@ -49,12 +54,20 @@ PARAM_EXPRESSIONS = [
 class Planar2PaperModel:
     """The paper's p_b model: ``tau = F(q, dq, ddq) @ p``, 9 parameters.
 
+    It implements :class:`~dynid_env.model.contract.LinearModel`.
+
     Parameters
     ----------
     g : gravity acceleration used in ``p4``/``p5``, m/s².
     link1_length : distance L1 between joint 1 and joint 2, m (for
         :meth:`from_standard`; 0.30 for the built-in planar2).
-    limits : :class:`~dynid_env.model.robot_model.JointLimits` of the arm, or None.
+    limits : :class:`~dynid_env.model.robot_model.JointLimits` of the arm; None means
+        those of the built-in ``planar2`` (loaded when first read).
+    theta : p, shape (9,), the model's own parameters; None means those of the built-in
+        ``planar2`` (:attr:`theta`, computed when first read).
+    name : robot name (:meth:`for_robot` uses the robot's).
+    spec : :class:`~dynid_env.model.contract.ModelSpec` when made by
+        :func:`~dynid_env.identification.identify.resolve_model`, else None.
     """
 
     n_dof = 2
@@ -62,10 +75,40 @@ class Planar2PaperModel:
     n_params = 9
     expressions = list(PARAM_EXPRESSIONS)
 
-    def __init__(self, *, g: float = 9.81, link1_length: float = 0.30, limits=None) -> None:
+    def __init__(self, *, g: float = 9.81, link1_length: float = 0.30, limits=None, theta=None,
+                 name: str = PAPER_ROBOT, spec: ModelSpec | None = None) -> None:
         self.g = float(g)
         self.link1_length = float(link1_length)
-        self.limits = limits  # JointLimits of the arm (set by for_robot), used by trajectory design
+        self.name = str(name)
+        self.spec = spec
+        self._limits = limits
+        self._theta = None if theta is None else self._check_theta(theta)
+
+    @property
+    def limits(self):
+        """:class:`~dynid_env.model.robot_model.JointLimits` of the arm (used by trajectory design)."""
+        if self._limits is None:
+            from dynid_env.model.robots import load_robot
+
+            self._limits = load_robot(PAPER_ROBOT).limits
+        return self._limits
+
+    @limits.setter
+    def limits(self, value) -> None:
+        self._limits = value
+
+    @property
+    def theta(self) -> np.ndarray:
+        """p, shape (9,): the arm's own parameters (the built-in planar2's unless given)."""
+        if self._theta is None:
+            from dynid_env.model.robots import load_robot
+
+            self._theta = Planar2PaperModel.for_robot(load_robot(PAPER_ROBOT)).theta
+        return self._theta.copy()
+
+    @staticmethod
+    def _check_theta(theta) -> np.ndarray:
+        return check_finite(as_float_array(theta, "theta", shape=(9,)), "theta", PARAM_NAMES)
 
     def regressor(self, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
         """``Y`` of shape (M, 2, 9); ``sign_eps > 0`` smooths sgn(dq) as tanh(dq/sign_eps)."""
@@ -90,16 +133,20 @@ class Planar2PaperModel:
         Y[:, 1, 8] = sgn(dq2)
         return Y
 
-    def inverse_dynamics(self, q, dq, ddq, theta) -> np.ndarray:
-        """Torques (M, 2) for parameters ``theta`` = p (9,)."""
-        theta = np.asarray(theta, dtype=float)
-        if theta.shape != (9,):
-            raise InputError(f"expected p of shape (9,), got {theta.shape}")
+    def inverse_dynamics(self, q, dq, ddq, theta=None) -> np.ndarray:
+        """Torques (M, 2) for parameters ``theta`` = p (9,), default :attr:`theta`."""
+        theta = self.theta if theta is None else self._check_theta(theta)
         return self.regressor(q, dq, ddq) @ theta
 
     def observation_matrix(self, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
         """Stacked ``W`` of shape (2 M, 9), sample-major."""
         return self.regressor(q, dq, ddq, sign_eps=sign_eps).reshape(-1, 9)
+
+    def regressor_state_derivatives(self, q, dq, ddq, *, sign_eps: float) -> tuple[np.ndarray, np.ndarray]:
+        """``Y`` (M, 2, 9) and ``D`` (6, M, 2, 9) in closed form
+        (:func:`~dynid_env.model.regressor_derivatives.planar2_paper_state_derivatives`)."""
+        q, dq, ddq = check_states(q, dq, ddq, 2)
+        return planar2_paper_state_derivatives(q, dq, ddq, sign_eps=sign_eps)
 
     def from_standard(self, theta, *, param_names=None, atol: float = 1e-12) -> np.ndarray:
         """Map standard parameters of a planar 2R model to p (9,).
@@ -132,17 +179,20 @@ class Planar2PaperModel:
         ])
 
     @classmethod
-    def for_robot(cls, model) -> "Planar2PaperModel":
-        """The paper model matching a 2-joint :class:`RobotModel` (its L1 and gravity)."""
+    def for_robot(cls, model, *, spec: ModelSpec | None = None) -> "Planar2PaperModel":
+        """The paper model matching a 2-joint :class:`RobotModel`: its L1, gravity, limits, name,
+        and its nominal parameters mapped to p as :attr:`theta`.
+
+        Raises :class:`InputError` for other than 2 joints or for centres of mass off the link
+        axes (see :meth:`from_standard`)."""
         if model.n_dof != 2:
             raise InputError(f"the paper's model is for 2-joint arms, got {model.n_dof} joints")
-        return cls(g=float(np.linalg.norm(model.gravity)), link1_length=float(np.linalg.norm(model.joints[1].origin_p[:2])),
-                   limits=model.limits)
+        pm = cls(g=float(np.linalg.norm(model.gravity)), link1_length=float(np.linalg.norm(model.joints[1].origin_p[:2])),
+                 limits=model.limits, name=model.name, spec=spec)
+        pm._theta = pm.from_standard(model.theta, param_names=model.param_names)
+        return pm
 
     @property
     def true_params(self) -> np.ndarray:
-        """p of the built-in ``planar2`` robot (its URDF's numbers)."""
-        from dynid_env.model.robots import load_robot
-
-        model = load_robot("planar2")
-        return Planar2PaperModel.for_robot(model).from_standard(model.theta, param_names=model.param_names)
+        """The same as :attr:`theta` (the older name)."""
+        return self.theta

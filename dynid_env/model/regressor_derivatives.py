@@ -1,13 +1,16 @@
 """State derivatives of a regressor, ``dY/dq_j``, ``dY/d(dq_j)``, ``dY/d(ddq_j)`` at every sample.
 
-Used by the design optimizer to chain criterion gradients through W(z).  Three
-ways, fastest first:
+Used by the design optimizer to chain criterion gradients through W(z).  The model decides
+how: :meth:`~dynid_env.model.contract.LinearModel.regressor_state_derivatives` is part of the
+model contract, and :func:`regressor_state_derivatives` calls it.  The two ways the built-in
+models use, both here:
 
-* the model's own ``regressor_state_derivatives(q, dq, ddq, *, sign_eps)`` if it has one;
-* closed form for :class:`~dynid_env.model.planar2_paper.Planar2PaperModel` (below);
-* generic: complex step (the regressors are complex-step safe when
-  ``sign_eps > 0``) in every state component, the perturbed copies batched
-  into few regressor calls.
+* closed form for :class:`~dynid_env.model.planar2_paper.Planar2PaperModel`
+  (:func:`planar2_paper_state_derivatives`);
+* generic (:func:`generic_state_derivatives`, the URDF and base-parameter models, and any
+  model outside the contract that has only a ``regressor``): complex step (the regressors are
+  complex-step safe when ``sign_eps > 0``) in every state component, the perturbed copies
+  batched into few regressor calls.
 
 All return ``Y`` of shape (M, n, N_b) and ``D`` of shape (3n, M, n, N_b) where
 ``D[k*n + j]`` is the derivative with respect to state ``k`` (0 q, 1 dq, 2 ddq)
@@ -20,20 +23,40 @@ import numpy as np
 
 from dynid_env.errors import InputError
 
-__all__ = ["regressor_state_derivatives"]
+__all__ = ["regressor_state_derivatives", "generic_state_derivatives", "planar2_paper_state_derivatives",
+           "BATCH_SAMPLES"]
+
+
+def _check_eps(sign_eps) -> None:
+    if not sign_eps > 0:
+        raise InputError(f"state derivatives need sign_eps > 0 (the exact sign() has no derivative), got {sign_eps!r}")
 
 
 def regressor_state_derivatives(model, q, dq, ddq, *, sign_eps: float):
-    if not sign_eps > 0:
-        raise InputError("state derivatives need sign_eps > 0 (the exact sign() has no derivative)")
+    """``Y`` (M, n, N) and ``D`` (3n, M, n, N) of ``model`` at the states q, dq, ddq (M, n).
+
+    Calls the model's own ``regressor_state_derivatives`` (the
+    :class:`~dynid_env.model.contract.LinearModel` contract); a model that has only a
+    ``regressor`` gets the generic complex step.
+    """
+    _check_eps(sign_eps)
     own = getattr(model, "regressor_state_derivatives", None)
     if callable(own):
         return own(q, dq, ddq, sign_eps=sign_eps)
-    from dynid_env.model.planar2_paper import Planar2PaperModel
-
-    if type(model) is Planar2PaperModel:
-        return _planar2_paper(q, dq, ddq, sign_eps)
     return _generic(model, q, dq, ddq, sign_eps)
+
+
+def generic_state_derivatives(model, q, dq, ddq, *, sign_eps: float):
+    """Complex-step ``(Y, D)`` of any regressor that accepts complex states when ``sign_eps > 0``;
+    q, dq, ddq of shape (M, n)."""
+    _check_eps(sign_eps)
+    return _generic(model, q, dq, ddq, sign_eps)
+
+
+def planar2_paper_state_derivatives(q, dq, ddq, *, sign_eps: float):
+    """Closed-form ``(Y, D)`` of the paper's 2-DOF regressor; q, dq, ddq of shape (M, 2)."""
+    _check_eps(sign_eps)
+    return _planar2_paper(q, dq, ddq, sign_eps)
 
 
 #: samples per batched regressor call in the generic path (bounds the complex temporaries)

@@ -26,11 +26,15 @@ from typing import ClassVar
 
 import numpy as np
 
-from dynid_env.model import compiled_regressor
 from dynid_env.errors import InputError, ShapeError
 from dynid_env.input_checks import as_float_array, check_finite, check_limit_values, check_states
+from dynid_env.model import compiled_regressor
+from dynid_env.model.contract import ModelSpec
 from dynid_env.model.regressor import SMALL_BATCH, small_batch_regressor, standard_regressor
+from dynid_env.model.regressor_derivatives import generic_state_derivatives
 from dynid_env.model.urdf import ChainJoint
+
+__all__ = ["RobotModel", "JointLimits", "INERTIAL_NAMES", "GRAVITY"]
 
 INERTIAL_NAMES = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -87,6 +91,10 @@ class RobotModel:
     gravity : gravity vector in the base frame, m/s².
     urdf_path : the file the model was read from (for simulators).
     gear_ratio : per-joint reduction ratio, or ``None``.
+    spec : :class:`~dynid_env.model.contract.ModelSpec` when made by
+        :func:`~dynid_env.identification.identify.resolve_model` (kind ``"standard"``), else None.
+
+    It implements :class:`~dynid_env.model.contract.LinearModel`.
     """
 
     name: str
@@ -100,6 +108,7 @@ class RobotModel:
     tip_link: str | None = None
     description: str = ""
     metadata: dict = field(default_factory=dict)
+    spec: ModelSpec | None = None
     theta: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
@@ -216,10 +225,16 @@ class RobotModel:
     def inverse_dynamics(self, q, dq, ddq, theta=None) -> np.ndarray:
         """Joint torques ``Y @ theta`` of shape (M, n_dof), friction included.
 
-        ``theta`` defaults to the model's nominal :attr:`theta`.
+        ``theta`` (n_params,) defaults to the model's nominal :attr:`theta`.
         """
         theta = self.theta if theta is None else self.check_theta(theta)
         return self.regressor(q, dq, ddq) @ theta
+
+    def regressor_state_derivatives(self, q, dq, ddq, *, sign_eps: float) -> tuple[np.ndarray, np.ndarray]:
+        """``Y`` (M, n_dof, n_params) and ``D`` (3 n_dof, M, n_dof, n_params) by complex step
+        (:func:`~dynid_env.model.regressor_derivatives.generic_state_derivatives`)."""
+        q, dq, ddq = check_states(q, dq, ddq, self.n_dof)
+        return generic_state_derivatives(self, q, dq, ddq, sign_eps=sign_eps)
 
     def observation_matrix(self, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarray:
         """Stacked observation matrix ``W`` of shape (M * n_dof, n_params), sample-major."""

@@ -111,7 +111,7 @@ def simulate_recording(trajectory, *, periods: int, noise_std, seed: int, source
     m = int(round(trajectory.period * RATE))
     t = np.arange(periods * m) / RATE
     q, dq, ddq = trajectory.sample(t)
-    tau = paper_model.inverse_dynamics(q, dq, ddq, paper_model.dynid_truth)
+    tau = paper_model.inverse_dynamics(q, dq, ddq, paper_model.theta)
     tau = tau + np.random.default_rng(seed).normal(size=tau.shape) * noise_std
     return Recording(t=t, q=q, tau_measured=tau, dq=dq, q_ref=q, dq_ref=dq, ddq_ref=ddq,
                      period_boundaries=np.arange(periods + 1) * m, metadata={"source": "model", "seed": seed})
@@ -180,7 +180,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     robot = load_robot("planar2")
     pm = resolve_model("planar2", "paper")
     pm.limits = robot.limits
-    truth = pm.dynid_truth
+    truth = pm.theta
     noise_std = np.sqrt(np.asarray(PAPER_SIGMA2))  # simulated sensor noise = the paper's Σ
     summary = {"source": source, "quick": quick, "seed": seed, "periods": periods, "starts": starts,
                "truth": truth.tolist(), "param_names": list(pm.param_names), "sensor_noise_std": noise_std.tolist()}

@@ -83,7 +83,7 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
 
     from dynid_env.trajectory.fourier import FourierTrajectory, time_grid
 
-    truth = model.dynid_truth
+    truth = model.theta
     variances = np.asarray(spec.levels[level], dtype=float)
     if variances.shape != (model.n_dof,):
         raise ValueError(f"noise.levels[{level}] has {variances.size} variances, the robot {model.n_dof} joints")

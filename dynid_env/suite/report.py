@@ -112,7 +112,7 @@ def write_report(run) -> dict:
 
     spec, out = run.spec, run.out_dir
     model = resolve_model(spec.robot, spec.model)
-    truth, names = np.asarray(model.dynid_truth), list(model.param_names)
+    truth, names = np.asarray(model.theta), list(model.param_names)
     designs = [r for r in run.records if r.get("kind") == "design"]
     groups = group_estimates(spec, run.records, truth, names)
 

@@ -38,7 +38,7 @@ def ekf_data(pm):
 
 def test_ekf_is_honest_and_converges_from_a_wrong_start(pm, ekf_data):
     data = ekf_data
-    truth = pm.dynid_truth
+    truth = pm.theta
     ekf = ExtendedKalmanFilter(theta0=truth * 1.5).fit(data)
     z = (ekf.theta_ - truth) / ekf.std_
     assert np.all(np.abs(z) < 3.5), z
@@ -55,7 +55,7 @@ def test_ekf_classical_input_formulation_runs(pm):
     p = process_recording(rec, ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=None))
     d = build_data(pm, p, np.tile(np.array([0.02, 0.002]) ** 2, p.n_samples))
     ekf = ExtendedKalmanFilter(torque="input").fit(d)
-    rel = np.abs(ekf.theta_ - pm.dynid_truth) / pm.dynid_truth
+    rel = np.abs(ekf.theta_ - pm.theta) / pm.theta
     assert np.all(rel[[0, 1, 2, 3, 4]] < 0.05), rel
     with pytest.raises(InputError, match="torque"):
         ExtendedKalmanFilter(torque="both").fit(d)
@@ -78,7 +78,7 @@ def test_rls_partial_fit_equals_batch_and_forgetting_tracks_a_change(pm, data):
     W, tau = data.W, data.tau.copy()
     half = data.n_rows // 2
     delta = np.zeros(9)
-    delta[3] = 0.2 * pm.dynid_truth[3]
+    delta[3] = 0.2 * pm.theta[3]
     tau[half:] += W[half:] @ delta
     from dynid_env.plugins.estimator import IdentificationData
 

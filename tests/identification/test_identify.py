@@ -79,7 +79,7 @@ def test_all_estimators_agree_on_this_data(pm, rec):
 
 
 def test_constrained_wls_bounds_and_infeasible(pm, rec):
-    truth = pm.dynid_truth
+    truth = pm.theta
     res = identify(rec, pm, PAPER, "cwls", sigma2=SIGMA2,
                    estimator_options={"bounds": {"p6": (0.069, 0.071)}})
     assert 0.069 - 1e-9 <= res.theta[5] <= 0.071 + 1e-9
@@ -115,7 +115,7 @@ def test_parallel_filtering_removes_the_coulomb_smearing_bias(pm):
     # Noise-free data: filtering the torque but not the sgn(dq) columns biases the
     # friction terms by 5-18 %; filtering the regressor the same way is exact.
     clean, _ = synthetic(seed=0, periods=3, model=pm, noise_std=[0.0, 0.0])
-    truth = pm.dynid_truth
+    truth = pm.theta
     exact = identify(clean, pm, PAPER, "wls", sigma2=SIGMA2)
     np.testing.assert_allclose(exact.theta, truth, rtol=1e-3)
     naive = ProcessingSettings.from_dict({**PAPER.to_dict(), "filter_regressor": False})

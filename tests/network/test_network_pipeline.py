@@ -62,7 +62,7 @@ def test_pipeline_through_the_network_matches_the_direct_backend():
     np.testing.assert_allclose(res_net.theta, res_direct.theta, rtol=1e-12, atol=1e-14)
 
     # Both identify the arm: the well-excited gravity parameters p4, p5 within 3 % of the truth.
-    truth = pm.dynid_truth
+    truth = pm.theta
     np.testing.assert_allclose(res_net.theta[3:5], truth[3:5], rtol=0.03)
     v_net = validate_model(pm, res_net.theta, val_net)
     v_direct = validate_model(pm, res_direct.theta, val_direct)
