@@ -16,10 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env import paper_setup
 from dynid_env.errors import InputError, UrdfError
 from dynid_env.input_checks import reject_unknown
 from dynid_env.model.robot_model import JointLimits, RobotModel
 from dynid_env.model.urdf import LockedJointWarning, parse_urdf
+
+
+__all__ = ["load_robot", "BuiltinRobot", "BUILTIN_ROBOTS", "builtin_urdf_path", "robot_reference"]
 
 
 @dataclass(frozen=True)
@@ -35,10 +39,10 @@ class BuiltinRobot:
 
 
 BUILTIN_ROBOTS: dict[str, BuiltinRobot] = {
-    "planar2": BuiltinRobot(
+    paper_setup.ROBOT: BuiltinRobot(
         "planar2.urdf",
         "the paper's torque-sensed 2-DOF arm in a vertical plane (harmonic drives 1:80, torque sensors at the joint outputs)",
-        acceleration=(4.5, 4.5),
+        acceleration=(paper_setup.ACCELERATION_LIMIT,) * 2,  # the paper's design bound
         gear_ratio=80.0,
         metadata={"encoder_counts_per_rev": 4096, "torque_sensor": "joint output"},
     ),
@@ -72,7 +76,7 @@ def builtin_urdf_path(name: str) -> str:
     return str(resources.files("dynid_env") / "data" / spec.file)
 
 
-def load_robot(robot: str | os.PathLike = "planar2", *, tip_link: str | None = None, limits: dict | None = None,
+def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | None = None, limits: dict | None = None,
                rotor_inertia: bool = False, coulomb_offset: bool = False, gravity=None, **unknown) -> RobotModel:
     """Build a :class:`~dynid_env.model.robot_model.RobotModel` from a built-in name or a URDF path.
 

@@ -1,8 +1,8 @@
 """The paper's excitation-design study: Tables 2-3 and Figures 5-6, with the paper's numbers beside ours.
 
-Setup (paper section 4.2): the 9-parameter p_b model of the planar 2-DOF arm,
-N = 5 harmonics, T = 20 s, 100 Hz (M = 2000), |q| <= 3.14 rad, |dq| <= 5.2
-rad/s, |ddq| <= 4.5 rad/s², Sigma = per-joint torque variances (5.0832,
+Setup (paper section 4.2, the numbers in :mod:`dynid_env.paper_setup`): the 9-parameter p_b
+model of the planar 2-DOF arm, N = 5 harmonics, T = 20 s, 100 Hz (M = 2000), |q| <= 3.14 rad,
+|dq| <= 5.2 rad/s, |ddq| <= 4.5 rad/s², Sigma = per-joint torque variances (5.0832,
 0.0499) N²m², q = dq = ddq = 0 at t0.
 
 * Table 2: F1 (cond) and F2 (-log det) of the optima of F1, F2 and F3 (goal
@@ -27,14 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env import paper_setup
 from dynid_env.design.optimizer import design_trajectory
 from dynid_env.trajectory.fourier import TrajectoryLimits, time_grid
 from dynid_env.trajectory.plot import plot_trajectory
 
 __all__ = ["run_design_study", "PAPER_TABLE2", "PAPER_TABLE3", "PAPER_SETUP", "TARGETS"]
 
-PAPER_SETUP = {"n_harmonics": 5, "period": 20.0, "rate": 100.0, "position": 3.14, "velocity": 5.2,
-               "acceleration": 4.5, "sigma2": (5.0832, 0.0499)}
+PAPER_SETUP = {"n_harmonics": paper_setup.N_HARMONICS, "period": paper_setup.PERIOD, "rate": paper_setup.RATE,
+               **paper_setup.default_limits(), "sigma2": paper_setup.SIGMA2}
 
 #: The paper's Table 2, (F1, F2) per trajectory 1..4.
 PAPER_TABLE2 = {
@@ -105,14 +106,14 @@ def run_design_study(out_dir, *, starts: int = 8, seed: int = 0, quick: bool = F
     results["F3"] = run("F3 goals from F1/F2 optima", "goal_attainment",
                         {"goal_cond": goal_f1, "goal_dopt": goal_f2})
     results["F3 (5, -70)"] = run("F3 (5, -70)", "goal_attainment", {"goal_cond": 5.0, "goal_dopt": -70.0})
-    results["F4 omega2=-75"] = run("F4 -75", "cond_dopt", {"omega2": -75.0})
+    results["F4 omega2=-75"] = run("F4 -75", "cond_dopt", {"omega2": paper_setup.F4_DOPT_BOUND})
     results["F4 omega2=-70"] = run("F4 -70", "cond_dopt", {"omega2": -70.0})
 
     files = []
     table2 = _table(results, PAPER_TABLE2, ["F1", "F2", "F3"])
     table3 = _table(results, PAPER_TABLE3, ["F3 (5, -70)", "F4 omega2=-75", "F4 omega2=-70"])
     notes2 = (f"F3 goals from the best single-criterion optima: F1* = {goal_f1:.4f}, F2* = {goal_f2:.4f} "
-              f"(weights |goal|). The paper used goals (8, -75).")
+              f"(weights |goal|). The paper used goals {paper_setup.F3_GOALS}.")
     files += _write_table(out / "table2", "Table 2. F1 = cond(W) and F2 = -log det(W^T Sigma^-1 W) of each "
                           "criterion's optima", table2, notes2)
     files += _write_table(out / "table3", "Table 3. Influence of the goal / constraint values", table3,

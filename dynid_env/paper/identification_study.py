@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env import paper_setup
 from dynid_env.errors import InputError
 from dynid_env.identification.identify import identify, resolve_model
 from dynid_env.validation.torque_validation import plot_torques, validate_model, validation_settings
@@ -46,8 +47,9 @@ from dynid_env.trajectory.fourier import FourierTrajectory
 __all__ = ["run_identification_study", "PAPER_TABLE4", "PAPER_TABLE5", "PAPER_TABLE6", "PAPER_SIGMA2",
            "random_trajectory", "simulate_recording"]
 
-PAPER_SIGMA2 = (5.0832, 0.0499)
-PERIOD, RATE = 20.0, 100.0
+# the paper's setup, from the one module that spells it (the names stay for callers)
+PAPER_SIGMA2 = paper_setup.SIGMA2
+PERIOD, RATE = paper_setup.PERIOD, paper_setup.RATE
 
 #: Table 4 of the paper: criterion -> (p_b[9], sigma_i[9] in %, mean sigma)
 PAPER_TABLE4 = {
@@ -61,7 +63,7 @@ PAPER_TABLE4 = {
            [0.81, 1.3, 0.86, 0.049, 0.11, 1.85, 0.69, 4.84, 1.84], 1.37),
 }
 #: Table 5: (criterion, noise) -> p_b[9]
-NOISE_LEVELS = ((5.0832, 0.0499), (0.0516, 0.0161), (8.0, 1.0))
+NOISE_LEVELS = paper_setup.NOISE_LEVELS
 PAPER_TABLE5 = {
     ("F2", NOISE_LEVELS[0]): [0.0235, 0.0241, 0.0017, 3.9575, 1.2257, 0.0918, 0.0675, 0.0429, 0.1072],
     ("F2", NOISE_LEVELS[1]): [0.0458, 0.0065, 0.0189, 3.9864, 1.2145, 0.0340, 0.0972, 0.0533, 0.1111],
@@ -73,11 +75,12 @@ PAPER_TABLE5 = {
 #: Table 6: RMS (N m) per joint on the F4 and the validation trajectory
 PAPER_TABLE6 = {"F4": (0.227, 0.127), "validation": (0.235, 0.195)}
 
-CRITERIA = {"F1": ("F1", None), "F2": ("F2", None), "F3": ("F3", {"goal_cond": 8.0, "goal_dopt": -75.0}),
-            "F4": ("F4", {"omega2": -75.0})}
+CRITERIA = {"F1": ("F1", None), "F2": ("F2", None),
+            "F3": ("F3", {"goal_cond": paper_setup.F3_GOALS[0], "goal_dopt": paper_setup.F3_GOALS[1]}),
+            "F4": ("F4", {"omega2": paper_setup.F4_DOPT_BOUND})}
 
 
-def random_trajectory(limits, *, seed: int = 0, n_harmonics: int = 5, period: float = PERIOD,
+def random_trajectory(limits, *, seed: int = 0, n_harmonics: int = paper_setup.N_HARMONICS, period: float = PERIOD,
                       fill: float = 0.8) -> FourierTrajectory:
     """A random (non-optimised) Fourier trajectory filling ``fill`` of the tightest joint limit."""
     rng = np.random.default_rng(seed)
@@ -111,7 +114,7 @@ def simulate_recording(trajectory, *, periods: int, noise_std, seed: int, source
     m = int(round(trajectory.period * RATE))
     t = np.arange(periods * m) / RATE
     q, dq, ddq = trajectory.sample(t)
-    tau = paper_model.inverse_dynamics(q, dq, ddq, paper_model.theta)
+    tau = paper_model.inverse_dynamics(q, dq, ddq)
     tau = tau + np.random.default_rng(seed).normal(size=tau.shape) * noise_std
     return Recording(t=t, q=q, tau_measured=tau, dq=dq, q_ref=q, dq_ref=dq, ddq_ref=ddq,
                      period_boundaries=np.arange(periods + 1) * m, metadata={"source": "model", "seed": seed})
@@ -177,9 +180,8 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     if periods < 2:
         raise InputError(f"periods must be >= 2 (the first is dropped as transient), got {periods}")
     starts = int(starts or (1 if quick else 2))
-    robot = load_robot("planar2")
-    pm = resolve_model("planar2", "paper")
-    pm.limits = robot.limits
+    robot = load_robot(paper_setup.ROBOT)
+    pm = resolve_model(paper_setup.ROBOT, "paper")  # carries the robot's limits and, as theta, its truth
     truth = pm.theta
     noise_std = np.sqrt(np.asarray(PAPER_SIGMA2))  # simulated sensor noise = the paper's Σ
     summary = {"source": source, "quick": quick, "seed": seed, "periods": periods, "starts": starts,
@@ -197,8 +199,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     say(f"noise characterised: sigma2 = {np.round(sigma2, 4).tolist()}")
 
     # 2.-3. designs and identification
-    settings = ProcessingSettings(period=PERIOD, average=True, skip_periods=1, filter_order=2, cutoff_hz=5.0,
-                                  derivative="reference")
+    settings = ProcessingSettings.paper(PERIOD, skip_periods=1)
     trajs, recs, results, designs = {}, {}, {}, {}
     for i, (label, (crit, opts)) in enumerate(CRITERIA.items()):
         if trajectories and label in trajectories:
