@@ -10,7 +10,9 @@ first use, never on ``import``::
     Cond = host.criteria.get("cond")
     host.criteria.info("cond").dist      # "dynid-env"
 
-Importing this package needs only the standard library and pluggy.  See
+Discovery is :mod:`dynid_env.plugins.host`, the registries and their records
+:mod:`dynid_env.plugins.registry`.  Importing this package needs only the standard
+library and pluggy.  See
 ``docs/plugins.md``.
 """
 
@@ -22,15 +24,14 @@ from dynid_env.errors import (
     UnknownPluginError,
 )
 from dynid_env.plugins.hookspecs import ENTRY_POINT_GROUP, PROJECT_NAME, hookimpl, hookspec
+from dynid_env.plugins.host import PluginHost, autoload_enabled
 from dynid_env.plugins.registry import (
     BUILTIN_DIST,
     DISABLE_AUTOLOAD_ENV,
     PluginFailure,
-    PluginHost,
     PluginInfo,
     Registry,
     SkippedPlugin,
-    autoload_enabled,
     get_host,
 )
 
