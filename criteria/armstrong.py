@@ -6,6 +6,8 @@ from dynid_env.plugins.criterion import Criterion
 
 from dynid_env.criteria._linalg import as_w, lambda_min_and_grad
 
+__all__ = ["Armstrong"]
+
 
 class Armstrong(Criterion):
     r"""Inverse smallest eigenvalue of the (unweighted) information matrix (Table 1 row 1).

@@ -11,6 +11,8 @@ from dynid_env.plugins.criterion import Criterion, Formulation, check_option
 from dynid_env.criteria._linalg import as_w, cond_and_grad, neg_logdet_and_grad
 from dynid_env.criteria.condition import CondEpigraph
 
+__all__ = ["CondDOptimality"]
+
 
 class CondDOptimality(Criterion):
     r"""Multi-criteria embedded design, the paper's F4 (eqs. 13-14).

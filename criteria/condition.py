@@ -9,6 +9,8 @@ from dynid_env.plugins.criterion import Criterion, Formulation
 from dynid_env.criteria import _eigen_bounds as eb
 from dynid_env.criteria._linalg import as_w, cond_and_grad
 
+__all__ = ["Condition", "CondEpigraph"]
+
 
 class Condition(Criterion):
     r"""Condition number of ``W`` (paper Table 1 row 2, the paper's F1).

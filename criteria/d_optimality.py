@@ -6,6 +6,8 @@ from dynid_env.plugins.criterion import Criterion
 
 from dynid_env.criteria._linalg import as_w, neg_logdet_and_grad
 
+__all__ = ["DOptimality"]
+
 
 class DOptimality(Criterion):
     r"""D-optimality (paper Table 1 row 5, the paper's F2).

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dynid_env.criteria._linalg import as_w, column_norm_ratio_and_grad, cond_and_grad
 from dynid_env.criteria._weighted import WeightedCondition
 
+__all__ = ["GautierKhalil"]
+
 
 class GautierKhalil(WeightedCondition):
     r"""Condition number plus the ratio of the largest to the smallest column norm (Table 1 row 3).

@@ -13,6 +13,8 @@ from dynid_env.plugins.criterion import RankOneRows
 from dynid_env.criteria._linalg import as_w, cond_and_grad, neg_logdet_and_grad
 from dynid_env.criteria.condition import CondEpigraph
 
+__all__ = ["GoalAttainment"]
+
 
 class GoalAttainment(Criterion):
     r"""Goal attainment on ``F1 = cond(W)`` and ``F2 = -log det(W^T Sigma^-1 W)`` (Table 1 row 7).

@@ -8,6 +8,8 @@ from dynid_env.plugins.criterion import Criterion
 
 from dynid_env.criteria._linalg import as_w, neg_logdet_and_grad
 
+__all__ = ["Hadamard"]
+
 
 class Hadamard(Criterion):
     r"""Hadamard-inequality criterion (Table 1 row 6, Jingfu et al.).

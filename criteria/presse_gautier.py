@@ -5,6 +5,8 @@ from __future__ import annotations
 from dynid_env.criteria._linalg import as_w, cond_and_grad, lambda_min_and_grad
 from dynid_env.criteria._weighted import WeightedCondition
 
+__all__ = ["PresseGautier"]
+
 
 class PresseGautier(WeightedCondition):
     r"""Condition number plus the inverse smallest eigenvalue (Table 1 row 4).

@@ -9,6 +9,9 @@ import numpy as np
 
 from dynid_env.errors import InputError, NonFiniteError, ShapeError, UnknownOptionError
 
+__all__ = ["as_float_array", "check_finite", "check_states", "per_joint", "check_limit_values",
+    "reject_unknown"]
+
 
 def as_float_array(x, name: str, *, ndim: int | None = None, shape: Sequence[int | None] | None = None,
                    allow_complex: bool = False) -> np.ndarray:

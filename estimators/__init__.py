@@ -12,3 +12,5 @@ name      class                                           idea
 
 Importing this package imports no estimator module (plugins load lazily).
 """
+
+__all__: list[str] = []

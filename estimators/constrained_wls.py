@@ -35,6 +35,8 @@ from dynid_env.plugins.estimator import Estimator
 
 from dynid_env.estimators._weighted_lstsq import check_enough_rows, check_rank, solve_svd, whiten
 
+__all__ = ["ConstrainedWLS"]
+
 _FRICTION = re.compile(r"^(F[VC]|f[vc]|F[vc])_?\d*$")
 _MASS = re.compile(r"^[Mm]_?\d+$")
 

@@ -90,6 +90,8 @@ from dynid_env.plugins.estimator import Estimator
 
 from dynid_env.estimators._weighted_lstsq import weighted_lstsq
 
+__all__ = ["ExtendedKalmanFilter"]
+
 
 class ExtendedKalmanFilter(Estimator):
     """EKF parameter estimator (filterpy) with state ``(q, dq, theta)``; see the module docstring.

@@ -18,6 +18,8 @@ from dynid_env.plugins.estimator import Estimator
 
 from dynid_env.estimators._weighted_lstsq import weighted_lstsq
 
+__all__ = ["OrdinaryLeastSquares"]
+
 
 class OrdinaryLeastSquares(Estimator):
     """Unweighted least squares (the paper's ``p_ls``); see the module docstring for the covariance."""

@@ -28,6 +28,8 @@ import numpy as np
 from dynid_env.errors import InputError, ShapeError
 from dynid_env.plugins.estimator import Estimator
 
+__all__ = ["RecursiveLeastSquares"]
+
 
 class RecursiveLeastSquares(Estimator):
     """Kalman/RLS estimator with ``partial_fit`` and a forgetting factor.

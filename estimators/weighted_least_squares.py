@@ -23,6 +23,8 @@ from dynid_env.plugins.estimator import Estimator, per_joint_variance
 
 from dynid_env.estimators._weighted_lstsq import weighted_lstsq
 
+__all__ = ["WeightedLeastSquares"]
+
 
 class WeightedLeastSquares(Estimator):
     """Maximum-likelihood WLS (paper eq. 8), covariance eq. 11, relative std in %.

@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import pluggy
 
+__all__ = ["PROJECT_NAME", "ENTRY_POINT_GROUP", "hookspec", "hookimpl", "dynid_add_criteria",
+    "dynid_add_estimators", "dynid_add_backends"]
+
 PROJECT_NAME = "dynid"
 ENTRY_POINT_GROUP = "dynid"
 

@@ -22,6 +22,9 @@ import os
 
 import numpy as np
 
+__all__ = ["DISABLE_ENV", "built", "enabled", "status", "COMPLEX_STEP_REGIME", "in_complex_step_regime",
+    "compiled_regressor"]
+
 DISABLE_ENV = "DYNID_NO_COMPILED"
 
 try:

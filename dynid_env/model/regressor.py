@@ -33,6 +33,8 @@ import math
 
 import numpy as np
 
+__all__ = ["kinematics", "standard_regressor", "SMALL_BATCH", "small_batch_regressor"]
+
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of (3, M) vectors (complex-safe)."""

@@ -27,6 +27,9 @@ import numpy as np
 
 from dynid_env.errors import ModelError, UnsupportedJointError, UrdfError
 
+__all__ = ["SUPPORTED_MOVABLE", "XACRO_NS", "MasslessLinkWarning", "InertiaWarning", "LockedJointWarning",
+    "rpy_to_matrix", "RigidBody", "ChainJoint", "parse_urdf"]
+
 SUPPORTED_MOVABLE = ("revolute", "continuous", "prismatic")
 XACRO_NS = "{http://www.ros.org/wiki/xacro}"  # ElementTree's spelling of xacro:-prefixed tags
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 from dynid_env.trajectory.fourier import FourierTrajectory
 
+__all__ = ["run_paper"]
+
 # design-study column -> identification-study label
 _DESIGN_FOR = {"F1": "traj_F1.json", "F2": "traj_F2.json", "F3": "traj_F3.json", "F4": "traj_F4_omega2-75.json"}
 

@@ -1,1 +1,3 @@
 """Stage 5, processing: period averaging, zero-phase low-pass filtering, derivatives."""
+
+__all__: list[str] = []

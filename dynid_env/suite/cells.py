@@ -21,6 +21,8 @@ import traceback
 
 import numpy as np
 
+__all__ = ["stable_seed", "design_key", "cell_key", "run_design", "run_estimation"]
+
 _CACHE: dict = {}  # per worker process: models and observation matrices, rebuilt when absent
 
 

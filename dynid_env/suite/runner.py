@@ -28,6 +28,8 @@ from dynid_env.errors import InputError
 from dynid_env.suite.cells import cell_key, design_key, run_design, run_estimation
 from dynid_env.suite.spec import SuiteSpec
 
+__all__ = ["RESULTS", "InlineExecutor", "SuiteRun", "read_results", "check_suite", "run_suite"]
+
 RESULTS = "results.jsonl"
 
 

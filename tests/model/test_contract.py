@@ -124,3 +124,29 @@ def test_paper_model_for_robot_carries_the_robots_values():
     assert pm.name == "planar2" and pm.spec is None
     np.testing.assert_allclose(pm.limits.velocity, [1.0, 1.0])
     np.testing.assert_allclose(pm.theta, Planar2PaperModel().theta)
+
+
+PUBLIC_PACKAGES = ("dynid_env.model", "dynid_env.identification", "dynid_env.validation", "dynid_env.paper",
+                   "dynid_env.processing", "dynid_env.suite", "dynid_env.plugins", "dynid_env.criteria",
+                   "dynid_env.estimators")
+
+
+def test_every_public_module_declares_all_and_its_names_exist():
+    import importlib
+    import pkgutil
+
+    modules = ["dynid_env.input_checks", "dynid_env.json_safe", "dynid_env.figures"]
+    for pkg_name in PUBLIC_PACKAGES:
+        pkg = importlib.import_module(pkg_name)
+        modules.append(pkg_name)
+        modules += [f"{pkg_name}.{m.name}" for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_")]
+    missing = []
+    for name in modules:
+        module = importlib.import_module(name)
+        if not hasattr(module, "__all__"):
+            missing.append(name)
+            continue
+        for public in module.__all__:
+            assert getattr(module, public, None) is not None, f"{name}.__all__ lists {public!r}, which is not there"
+    # suite/spec.py belongs to the CLI/spec work (issue 11); it may gain its __all__ there
+    assert missing in ([], ["dynid_env.suite.spec"]), f"modules without __all__: {missing}"
