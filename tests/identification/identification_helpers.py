@@ -6,15 +6,12 @@ import numpy as np
 
 from dynid_env.identification.identify import resolve_model
 from dynid_env.paper.identification_study import random_trajectory, simulate_recording
-from dynid_env.model.robots import load_robot
 
 SIGMA2 = np.array([5.0832, 0.0499])
 
 
 def paper_model():
-    pm = resolve_model("planar2", "paper")
-    pm.limits = load_robot("planar2").limits
-    return pm
+    return resolve_model("planar2", "paper")  # carries planar2's limits
 
 
 def synthetic(seed=0, periods=4, traj_seed=1, noise_std=None, model=None):
