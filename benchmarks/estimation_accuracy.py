@@ -29,24 +29,25 @@ def main(argv=None) -> int:
     ap.add_argument("--no-pybullet", action="store_true")
     args = ap.parse_args(argv)
 
+    from dynid_env import paper_setup
     from dynid_env.design.optimizer import design_trajectory
     from dynid_env.identification.identify import identify, resolve_model
-    from dynid_env.model.robots import load_robot
     from dynid_env.plugins import PluginHost
     from dynid_env.plugins.estimator import IdentificationData
+    from dynid_env.trajectory.fourier import time_grid
 
-    sigma2 = np.array([5.0832, 0.0499])
-    pm = resolve_model("planar2", "paper")
-    pm.limits = load_robot("planar2").limits
+    sigma2 = np.array(paper_setup.SIGMA2)
+    pm = resolve_model(paper_setup.ROBOT, "paper")  # with planar2's limits; theta is the truth
     truth = pm.theta
     t0 = time.perf_counter()
-    f4 = design_trajectory(pm, "F4", options={"omega2": -75.0}, Sigma=sigma2, starts=1, seed=args.seed).trajectory
+    f4 = design_trajectory(pm, "F4", options={"omega2": paper_setup.F4_DOPT_BOUND}, Sigma=sigma2, starts=1,
+                           seed=args.seed).trajectory
     print(f"F4 design: {time.perf_counter() - t0:.1f} s")
-    t = np.arange(2000) / 100.0
+    t = time_grid(paper_setup.PERIOD, paper_setup.RATE)
     q, dq, ddq = f4.sample(t)
-    W = pm.regressor(q, dq, ddq).reshape(-1, 9)
+    W = pm.observation_matrix(q, dq, ddq)
     tau0 = W @ truth
-    Sigma = np.tile(sigma2, 2000)
+    Sigma = np.tile(sigma2, t.size)
     host = PluginHost()
     wls_cls, ols_cls = host.estimators.get("wls"), host.estimators.get("ols")
     rng = np.random.default_rng(args.seed)
@@ -76,7 +77,7 @@ def main(argv=None) -> int:
     from dynid_env.paper.identification_study import random_trajectory, simulate_recording
     from dynid_env.processing.pipeline import ProcessingSettings
 
-    settings = ProcessingSettings(period=20.0, skip_periods=1, cutoff_hz=5.0, filter_order=2, derivative="reference")
+    settings = ProcessingSettings.paper(paper_setup.PERIOD, skip_periods=1)
     t0 = time.perf_counter()
     rec = simulate_recording(f4, periods=16, noise_std=np.sqrt(sigma2), seed=args.seed + 1, source="pybullet")
     print(f"\nPyBullet: 16 periods simulated in {time.perf_counter() - t0:.1f} s")
