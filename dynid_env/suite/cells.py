@@ -21,6 +21,8 @@ import traceback
 
 import numpy as np
 
+__all__ = ["stable_seed", "design_key", "cell_key", "run_design", "run_estimation"]
+
 _CACHE: dict = {}  # per worker process: models and observation matrices, rebuilt when absent
 
 
@@ -83,7 +85,7 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
 
     from dynid_env.trajectory.fourier import FourierTrajectory, time_grid
 
-    truth = model.dynid_truth
+    truth = model.theta
     variances = np.asarray(spec.levels[level], dtype=float)
     if variances.shape != (model.n_dof,):
         raise ValueError(f"noise.variances[{level}] has {variances.size} variances, the robot {model.n_dof} joints")

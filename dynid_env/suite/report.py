@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["ZERO_TRUTH", "group_estimates", "write_report"]
+
 
 def _fmt(x, digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
@@ -112,7 +114,7 @@ def write_report(run) -> dict:
 
     spec, out = run.spec, run.out_dir
     model = resolve_model(spec.robot, spec.model)
-    truth, names = np.asarray(model.dynid_truth), list(model.param_names)
+    truth, names = np.asarray(model.theta), list(model.param_names)
     designs = [r for r in run.records if r.get("kind") == "design"]
     groups = group_estimates(spec, run.records, truth, names)
 
