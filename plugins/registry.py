@@ -108,6 +108,20 @@ class PluginInfo:
         """Human-readable provider, e.g. ``"acme-dynid 0.3 (acme.plugin)"``."""
         return f"{_dist_label(self.dist, self.version)} ({self.module})"
 
+    @property
+    def aliases(self) -> tuple[str, ...]:
+        """Other names the class answers to (its class attribute ``aliases``, e.g. ``("F1",)``)."""
+        raw = getattr(self.obj, "aliases", ()) or ()
+        return tuple(a for a in ((raw,) if isinstance(raw, str) else raw) if isinstance(a, str) and a)
+
+    @property
+    def summary(self) -> str:
+        """One line about the class: its ``summary`` attribute, else the first docstring line."""
+        text = getattr(self.obj, "summary", None)
+        if not (isinstance(text, str) and text.strip()):
+            text = (self.obj.__doc__ or "").strip().splitlines()[0] if (self.obj.__doc__ or "").strip() else ""
+        return text.strip()
+
 
 @dataclass(frozen=True)
 class PluginFailure:
@@ -183,6 +197,24 @@ class Registry:
         self.kind = kind
         self._entries = dict(sorted(entries.items()))
         self._duplicates = dict(duplicates or {})
+        # Aliases, matched case-insensitively ("f1" finds F1).  Names win over aliases; an alias
+        # claimed by two classes, or equal to another class's name, is a clash: reported by
+        # `dynid plugins`, and refused at lookup when it is not also a name.
+        claims: dict[str, list[PluginInfo]] = {}
+        for info in self._entries.values():
+            for alias in info.aliases:
+                if alias != info.name:
+                    claims.setdefault(alias.lower(), []).append(info)
+        names_lower = {n.lower(): n for n in self._entries}
+        self._aliases: dict[str, PluginInfo] = {}
+        #: alias (lower case) -> the records that claim it, for every alias that is not unique
+        self.alias_clashes: dict[str, list[PluginInfo]] = {}
+        for alias, infos in sorted(claims.items()):
+            owner = names_lower.get(alias)
+            if len({id(i.obj) for i in infos}) > 1 or (owner is not None and all(i.name != owner for i in infos)):
+                self.alias_clashes[alias] = infos + ([self._entries[owner]] if owner is not None else [])
+            else:
+                self._aliases[alias] = infos[0]
         #: Failures that concern this registry (its hook, or plugins that did not load).
         self.failures: list[PluginFailure] = list(failures)
         self._skipped = list(skipped)
@@ -210,7 +242,16 @@ class Registry:
             return entry
         if name in self._duplicates:
             raise self._duplicate_error(name)
+        entry = self._aliases.get(name.lower())
+        if entry is not None:
+            return entry
+        if name.lower() in self.alias_clashes:
+            raise DuplicatePluginError(_alias_clash_message(self.kind, name, self.alias_clashes[name.lower()]))
         raise self._unknown_error(name)
+
+    def resolve(self, name: str) -> str:
+        """The registered name that ``name`` (a name or an alias) stands for."""
+        return self.info(name).name
 
     def names(self) -> list[str]:
         """Sorted names of the usable classes (ambiguous duplicates excluded)."""
@@ -225,7 +266,7 @@ class Registry:
         return list(self._entries.values())
 
     def __contains__(self, name: object) -> bool:
-        return name in self._entries
+        return name in self._entries or (isinstance(name, str) and name.lower() in self._aliases)
 
     def __iter__(self) -> Iterator[str]:
         return iter(list(self._entries))
@@ -243,7 +284,8 @@ class Registry:
     def _unknown_error(self, name: str) -> UnknownPluginError:
         known = list(self._entries) + list(self._duplicates)
         first = f"unknown {self.kind} {name!r}"
-        suggestion = _closest(name, known)
+        spelled = {a.lower(): a for i in self._aliases.values() for a in i.aliases}
+        suggestion = _closest(name, known + [spelled[a] for a in self._aliases])
         first += f"; did you mean {suggestion!r}?" if suggestion else "."
         parts = [first]
         if known:
@@ -276,6 +318,12 @@ def _closest(name: str, known: list[str]) -> str | None:
         return lowered[name.lower()]
     matches = difflib.get_close_matches(name.lower(), list(lowered), n=1, cutoff=0.6)
     return lowered[matches[0]] if matches else None
+
+
+def _alias_clash_message(kind: str, alias: str, providers: list[PluginInfo]) -> str:
+    listed = " and ".join(f"{p.name!r} ({p.obj.__qualname__} from {p.provider})" for p in providers)
+    return (f"{kind} alias {alias!r} is ambiguous: claimed by {listed}; use the plugin's own name "
+            f"instead of the alias")
 
 
 def _duplicate_message(kind: str, name: str, providers: list[PluginInfo]) -> str:

@@ -48,8 +48,12 @@ def collect(host: PluginHost) -> dict:
         "group": plugin_host.ENTRY_POINT_GROUP,
         "autoload": host.autoload,
     }
+    report["alias_clashes"] = []
     for attr in KINDS:
-        report[attr] = [_info_json(i) for i in host.registry(attr).infos()]
+        registry = host.registry(attr)
+        report[attr] = [_info_json(i) for i in registry.infos()]
+        report["alias_clashes"] += [{"kind": attr, "alias": alias, "claimed_by": [i.name for i in infos]}
+                                    for alias, infos in registry.alias_clashes.items()]
     report["distributions"] = [{"name": d, "version": v} for d, v in host.distributions()]
     report["failures"] = [_failure_json(f) for f in host.failures]
     report["skipped"] = [{"plugin": s.name, "dist": s.dist, "version": s.version, "value": s.value,
@@ -58,7 +62,8 @@ def collect(host: PluginHost) -> dict:
 
 
 def _info_json(info: PluginInfo) -> dict:
-    return {"name": info.name, "class": f"{info.module}.{info.obj.__qualname__}", "module": info.module,
+    return {"name": info.name, "aliases": list(info.aliases), "summary": info.summary,
+            "class": f"{info.module}.{info.obj.__qualname__}", "module": info.module,
             "dist": info.dist, "version": info.version, "plugin": info.plugin, "builtin": info.builtin}
 
 
@@ -90,9 +95,17 @@ def format_text(report: dict, failures: list[PluginFailure] | None = None) -> st
         if not rows:
             lines.append("  (none)")
             continue
-        table = [(r["name"], r["class"], _provider(r["dist"], r["version"])) for r in rows]
+        table = [(r["name"] + (f" ({', '.join(r['aliases'])})" if r.get("aliases") else ""),
+                  _provider(r["dist"], r["version"]), r["class"]) for r in rows]
         widths = [max(len(row[c]) for row in table) for c in range(2)]
-        lines += [f"  {a.ljust(widths[0])}  {b.ljust(widths[1])}  {c}" for a, b, c in table]
+        for (name, provider, cls), r in zip(table, rows):
+            lines.append(f"  {name.ljust(widths[0])}  {provider.ljust(widths[1])}  {cls}")
+            if r.get("summary"):
+                lines.append(f"  {''.ljust(widths[0])}  {r['summary']}")
+    if report.get("alias_clashes"):
+        lines += ["", f"alias clashes ({len(report['alias_clashes'])}), refused at lookup:"]
+        lines += [f"  {c['kind']} alias {c['alias']!r} claimed by {', '.join(c['claimed_by'])}"
+                  for c in report["alias_clashes"]]
     if report["failures"]:
         lines += ["", f"failed ({len(report['failures'])}):"]
         for f in report["failures"]:

@@ -83,3 +83,28 @@ def test_skipped_third_party_plugins_are_listed(fake_dist, unique, plugin_source
     assert main(["plugins", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["autoload"] is False and report["skipped"][0]["dist"] == "acme-dynid"
+
+
+def test_the_listing_shows_aliases_summaries_and_alias_clashes(monkeypatch, capsys):
+    from dynid_env.plugins import hookimpl
+
+    class Mine:
+        name, aliases, summary = "mine", ("F1",), "a criterion that also wants to be F1"
+
+    class Plugin:
+        @hookimpl
+        def dynid_add_criteria(self):
+            return [Mine]
+
+    made = PluginHost()
+    made.register(Plugin(), name="acme")
+    monkeypatch.setattr(dynid_env.plugins, "get_host", lambda: made)
+    assert main(["plugins"]) == 0
+    out = capsys.readouterr().out
+    assert "cond_dopt (F4, embedded)" in out
+    assert "min cond(W) s.t. -log det(W^T Sigma^-1 W) <= omega2" in out
+    assert "criteria alias 'f1' claimed by cond, mine" in out
+    assert main(["plugins", "--json"]) == 0
+    report = __import__("json").loads(capsys.readouterr().out)
+    assert report["alias_clashes"] == [{"kind": "criteria", "alias": "f1", "claimed_by": ["cond", "mine"]}]
+    assert next(r for r in report["criteria"] if r["name"] == "cond")["aliases"] == ["F1", "condition"]

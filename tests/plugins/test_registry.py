@@ -394,3 +394,54 @@ def test_installed_entry_points_are_the_declared_builtins():
            if ep.dist is not None and ep.dist.name == "dynid-env"}
     assert eps == {"criteria": "dynid_env.criteria._plugin", "estimators": "dynid_env.estimators._plugin",
                    "backends": "dynid_env.backends._plugin"}
+
+
+# -- aliases --------------------------------------------------------------------------------
+def _criterion(name, aliases=(), summary=""):
+    return type(name.title(), (), {"name": name, "aliases": aliases, "summary": summary})
+
+
+class _Aliased:
+    def __init__(self, *classes):
+        self.classes = classes
+
+    @hookimpl
+    def dynid_add_criteria(self):
+        return list(self.classes)
+
+
+def test_aliases_are_resolved_by_the_registry_case_insensitively():
+    host = PluginHost(entry_points=[])
+    host.register(_Aliased(_criterion("cond", ("F1", "condition"))), name="acme")
+    reg = host.criteria
+    assert reg.get("F1") is reg.get("cond") is reg.get("f1") is reg.get("Condition")
+    assert reg.resolve("F1") == "cond" and "F1" in reg and "F9" not in reg
+    assert reg.info("cond").aliases == ("F1", "condition")
+
+
+def test_the_builtin_paper_aliases_are_found_by_the_default_host():
+    host = PluginHost()
+    assert [host.criteria.resolve(a) for a in ("F1", "F2", "F3", "F4")] == ["cond", "dopt", "goal_attainment", "cond_dopt"]
+
+
+def test_an_alias_claimed_by_two_plugins_is_refused_at_lookup_and_listed():
+    host = PluginHost(entry_points=[])
+    host.register(_Aliased(_criterion("eopt", ("E",)), _criterion("emin", ("e",))), name="acme")
+    with pytest.raises(DuplicatePluginError, match=r"alias 'E' is ambiguous: claimed by 'emin' .* and 'eopt'"):
+        host.criteria.get("E")
+    assert list(host.criteria.alias_clashes) == ["e"]
+    assert host.criteria.get("eopt").name == "eopt"  # the names themselves stay usable
+
+
+def test_an_alias_equal_to_another_plugins_name_is_a_clash_and_the_name_wins():
+    host = PluginHost(entry_points=[])
+    host.register(_Aliased(_criterion("dopt"), _criterion("mine", ("dopt",))), name="acme")
+    assert host.criteria.get("dopt").__name__ == "Dopt"
+    assert "dopt" in host.criteria.alias_clashes
+
+
+def test_a_typo_of_an_alias_is_suggested():
+    host = PluginHost(entry_points=[])
+    host.register(_Aliased(_criterion("cond_dopt", ("F4", "embedded"))), name="acme")
+    with pytest.raises(UnknownPluginError, match=r"did you mean 'embedded'\?"):
+        host.criteria.get("embeded")
