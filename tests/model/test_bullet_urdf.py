@@ -14,7 +14,7 @@ from dynid_env.errors import BackendError
 from dynid_env.backends.bullet.reference import pybullet_inverse_dynamics, rigid_body_theta
 from dynid_env.model.robots import load_robot
 
-from conftest import REVOLUTE_PRISMATIC_CONTINUOUS
+from model_urdfs import REVOLUTE_PRISMATIC_CONTINUOUS
 
 MESH = '<geometry><mesh filename="package://my_robot_description/meshes/{0}.stl"/></geometry>'
 
