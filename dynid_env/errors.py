@@ -10,6 +10,62 @@ working for callers that do not know about dynid-env.
 
 from __future__ import annotations
 
+import enum
+
+
+class StopReason(enum.StrEnum):
+    """Why the safety supervisor stopped the arm: the ``reason`` of every :class:`SafetyStop`.
+
+    A backend names the cause of its failures with the ``reason=`` of the
+    :class:`BackendError` it raises (set where the error is raised); the
+    supervisor reads that field and never the message text, so rewording a
+    message cannot change what an arm does when it stops.  Members are strings
+    (``StopReason.TIMEOUT == "timeout"``), the values users see in recordings
+    and logs (``docs/real-robot.md`` lists them).
+    """
+
+    TRAJECTORY_LIMITS = "trajectory_limits"
+    RESET_LIMITS = "reset_limits"
+    POSITION_LIMIT = "position_limit"
+    VELOCITY_LIMIT = "velocity_limit"
+    TORQUE_LIMIT = "torque_limit"
+    NAN_COMMAND = "nan_command"
+    BAD_COMMAND = "bad_command"
+    NAN_STATE = "nan_state"
+    OUT_OF_ORDER = "out_of_order"
+    STALE = "stale"
+    BACKEND_FAULT = "backend_fault"
+    DRIVES_DISABLED = "drives_disabled"
+    END_OF_DATA = "end_of_data"
+    TIMEOUT = "timeout"
+    CONNECTION_LOST = "connection_lost"
+    PROTOCOL_ERROR = "protocol_error"
+    BACKEND_ERROR = "backend_error"
+    WATCHDOG = "watchdog"
+    INTERRUPTED = "interrupted"
+    EXPERIMENT_ERROR = "experiment_error"
+    STOPPED = "stopped"
+    UNKNOWN = "unknown"
+
+
+class _Reasoned(Exception):
+    """Mixin: an exception carrying a :class:`StopReason` that survives pickling."""
+
+    default_reason: StopReason = StopReason.UNKNOWN
+
+    def __init__(self, *args, reason: StopReason | str | None = None) -> None:
+        super().__init__(*args)
+        self.reason = StopReason(reason) if reason is not None else type(self).default_reason
+
+    def __reduce__(self):
+        return _rebuild, (type(self), self.args, self.reason, self.__dict__)
+
+
+def _rebuild(cls, args, reason, state):
+    exc = cls(*args, reason=reason)
+    exc.__dict__.update(state)
+    return exc
+
 
 class DynIdError(Exception):
     """Base class of every error raised on purpose by dynid-env."""
@@ -69,16 +125,19 @@ class RecordingError(DynIdError, ValueError):
 
 
 # -- backends / hardware -----------------------------------------------------------
-class BackendError(DynIdError, RuntimeError):
-    """A backend failed (connection lost, protocol violation, simulator error)."""
+class BackendError(_Reasoned, DynIdError, RuntimeError):
+    """A backend failed (connection lost, protocol violation, simulator error).
+
+    ``reason`` (a :class:`StopReason`, default ``BACKEND_ERROR``) is the stop
+    reason the safety supervisor reports for it; the raiser sets it, e.g.
+    ``BackendError("...", reason=StopReason.CONNECTION_LOST)``.
+    """
+
+    default_reason = StopReason.BACKEND_ERROR
 
 
-class SafetyStop(DynIdError, RuntimeError):
-    """The safety supervisor stopped the motion; ``reason`` says why."""
-
-    def __init__(self, message: str, *, reason: str = "unknown") -> None:
-        super().__init__(message)
-        self.reason = reason
+class SafetyStop(_Reasoned, DynIdError, RuntimeError):
+    """The safety supervisor stopped the motion; ``reason`` (a :class:`StopReason`) says why."""
 
 
 # -- plugins -----------------------------------------------------------------------
@@ -100,11 +159,15 @@ class PluginLoadError(PluginError):
 
 # -- network bridge (dynid_env.backends.network) ------------------------------------------------
 class ProtocolError(BackendError):
-    """A peer sent a malformed, unexpected or out-of-order wire-protocol message."""
+    """A peer sent a malformed, unexpected or out-of-order wire-protocol message (default reason ``PROTOCOL_ERROR``)."""
+
+    default_reason = StopReason.PROTOCOL_ERROR
 
 
 class BackendTimeoutError(BackendError, TimeoutError):
-    """A backend waited longer than its timeout (lost packets, dead controller)."""
+    """A backend waited longer than its timeout (lost packets, dead controller); reason ``TIMEOUT``."""
+
+    default_reason = StopReason.TIMEOUT
 
 
 # -- safety supervisor (dynid_env.experiment.safety) ------------------------------------------------
@@ -112,4 +175,5 @@ class UnsafeCommandError(SafetyStop, InputError):
     """The supervisor stopped on a NaN or malformed command; also an InputError, as the Backend contract asks."""
 
 
-__all__ = [name for name, obj in dict(globals()).items() if isinstance(obj, type) and issubclass(obj, Exception)]
+__all__ = ["StopReason"] + [name for name, obj in dict(globals()).items()
+                            if isinstance(obj, type) and issubclass(obj, Exception) and not name.startswith("_")]

@@ -12,6 +12,14 @@ Everything a backend must do is five calls::
 plus three read-only properties, :attr:`Backend.n_dof`,
 :attr:`Backend.control_dt` and :attr:`Backend.deterministic`.
 
+Everything else that code driving a backend reads from it is named here too,
+with a default in :class:`Backend` (so nobody needs ``getattr(..., None)``):
+:attr:`Backend.model`, :attr:`Backend.effort_limits`, :meth:`Backend.disable`,
+and the read-only facts in :data:`Backend.FACTS` (sensor noise, encoder
+resolution, link statistics, ...), which the experiment runner records in a
+recording's metadata and a wrapping backend
+(:class:`~dynid_env.experiment.safety.SafetySupervisor`) passes through.
+
 Timing contract (read this before pairing torques with states)
 ---------------------------------------------------------------
 ``step(tau_k)`` applies ``tau_k`` as a zero-order hold over the interval
@@ -38,7 +46,7 @@ import enum
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping, Sequence
 
-__all__ = ["Backend", "BackendState", "Status"]
+__all__ = ["Backend", "BackendState", "Status", "FACTS", "RECORDED_FACTS", "forward_facts"]
 
 
 class Status(enum.IntFlag):
@@ -101,6 +109,15 @@ class BackendState:
     truth: Mapping[str, Any] | None = None
 
 
+#: Read-only facts a backend may offer (``None`` when it has no such thing), each a
+#: documented attribute of :class:`Backend`.  Wrappers forward exactly these.
+FACTS: tuple[str, ...] = ("physics_dt", "torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
+                          "coulomb_eps", "coulomb_eps_per_joint", "velocity_source", "robot", "address", "stats")
+#: The facts :func:`~dynid_env.experiment.runner.run_experiment` writes into a recording's metadata.
+RECORDED_FACTS: tuple[str, ...] = ("physics_dt", "torque_noise_std", "torque_bias", "position_noise_std",
+                                   "encoder_counts", "coulomb_eps_per_joint", "velocity_source")
+
+
 class Backend(abc.ABC):
     """Base class of every backend (simulated, real or replayed arm).
 
@@ -116,6 +133,38 @@ class Backend(abc.ABC):
 
     #: unique name used to select the backend, e.g. ``TorqueArmEnv(backend="pybullet")``
     name: ClassVar[str] = ""
+
+    #: The robot model the backend simulates or was built for (``None``: unknown).  Read
+    #: by the environment (limits, spaces), the runner (default controller, metadata) and
+    #: the supervisor (limits, holding).
+    model: Any = None
+
+    # -- facts (see FACTS); None = the backend has no such thing -----------------------
+    #: Simulation time step (s) inside one control period (simulators only).
+    physics_dt: Any = None
+    #: Standard deviation (N*m) of the simulated torque-sensor noise, scalar or (n_dof,).
+    torque_noise_std: Any = None
+    #: Constant torque-sensor offset (N*m), scalar or (n_dof,).
+    torque_bias: Any = None
+    #: Standard deviation (rad) of the simulated encoder noise, scalar or (n_dof,).
+    position_noise_std: Any = None
+    #: Encoder counts per revolution of the quantised positions.
+    encoder_counts: Any = None
+    #: Velocity scale (rad/s) of the smoothed Coulomb friction ``tanh(dq / eps)``.
+    coulomb_eps: Any = None
+    #: The same per joint, shape (n_dof,), as applied (controllers reuse it, see the runner).
+    coulomb_eps_per_joint: Any = None
+    #: Where ``state.dq`` comes from (``"simulator"``, ``"difference"``, ``"none"``, ...).
+    velocity_source: Any = None
+    #: Name of the robot the controller reports (network bridge).
+    robot: Any = None
+    #: ``(host, port)`` of the controller (network bridge).
+    address: Any = None
+    #: Counters of the link (datagrams sent, lost, rejected, round-trip times; network bridge).
+    stats: Any = None
+
+    FACTS: ClassVar[tuple[str, ...]] = FACTS
+    RECORDED_FACTS: ClassVar[tuple[str, ...]] = RECORDED_FACTS
 
     @property
     @abc.abstractmethod
@@ -135,6 +184,31 @@ class Backend(abc.ABC):
         ``spec.nondeterministic`` is derived from this).
         """
         return True
+
+    @property
+    def effort_limits(self) -> Sequence[float] | None:
+        """Torque limits (N*m) the backend saturates commands to, shape (n_dof,); ``None`` if unknown.
+
+        The supervisor clamps to the smaller of these and the model's limits.
+        """
+        return None
+
+    def disable(self) -> BackendState | None:
+        """Switch the drives off (the arm's safe stop); :meth:`reset` re-enables them.
+
+        Returns the state after disabling, or ``None`` for a backend without drives (the
+        default, which does nothing).  The supervisor calls it after every stop action.
+        """
+        return None
+
+    def facts(self) -> dict[str, Any]:
+        """The :data:`FACTS` this backend offers (those not ``None``), by name."""
+        out = {}
+        for fact in FACTS:
+            value = getattr(self, fact)
+            if value is not None:
+                out[fact] = value
+        return out
 
     @abc.abstractmethod
     def reset(self, q0: Sequence[float], dq0: Sequence[float] | None = None, *,
@@ -180,3 +254,32 @@ class Backend(abc.ABC):
             return f"<{type(self).__name__} name={self.name!r} n_dof={self.n_dof} control_dt={self.control_dt:g}>"
         except Exception:  # a half-constructed backend must still print
             return f"<{type(self).__name__} name={self.name!r}>"
+
+
+class _Forwarded:
+    """A fact of :data:`FACTS` read from the wrapped backend ``obj.backend`` (see :func:`forward_facts`)."""
+
+    def __init__(self, fact: str) -> None:
+        self.fact = fact
+        self.__doc__ = f"``{fact}`` of the wrapped backend (read-only)."
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        return getattr(obj.backend, self.fact)
+
+    def __set__(self, obj, value) -> None:
+        raise AttributeError(f"{self.fact} is a fact of the wrapped backend; set it there")
+
+
+def forward_facts(cls: type) -> type:
+    """Class decorator for a backend that wraps another in ``self.backend``: every :data:`FACTS` reads through.
+
+    Nothing else is forwarded (never methods such as ``step_reference``, which would
+    bypass the wrapper).
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Backend)):
+        raise TypeError(f"forward_facts decorates a Backend subclass, got {cls!r}")
+    for fact in FACTS:
+        setattr(cls, fact, _Forwarded(fact))
+    return cls

@@ -14,9 +14,9 @@ Only the standard library is imported.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Callable, Mapping
 
-from dynid_env.plugins.backend import Backend, BackendState, Status
+from dynid_env.plugins.backend import FACTS, Backend, BackendState, Status
 from dynid_env.errors import DynIdError, InputError
 
 __all__ = ["check_backend", "BackendCheckError"]
@@ -71,6 +71,56 @@ def _run(backend, q0, n_steps: int) -> list[tuple]:
     return states
 
 
+_VECTOR_FACTS = ("torque_noise_std", "torque_bias", "position_noise_std", "coulomb_eps_per_joint")
+
+
+def _check_contract_attributes(backend, n: int, dt: float) -> None:
+    """``model``, ``effort_limits``, ``disable`` and every ``FACTS`` attribute have the documented types."""
+    model = backend.model
+    if model is not None and getattr(model, "n_dof", n) != n:
+        _fail(backend, f"model has n_dof={model.n_dof}, the backend {n}")
+    effort = backend.effort_limits
+    if effort is not None:
+        values = _vector_of(backend, "effort_limits", effort, n)
+        if not all(v > 0 for v in values):
+            _fail(backend, f"effort_limits must be > 0 (inf for unbounded), got {values}")
+    for fact in FACTS:
+        try:
+            value = getattr(backend, fact)
+        except Exception as exc:  # a fact must be readable whenever the backend is
+            _fail(backend, f"reading the contract attribute {fact!r} raised {type(exc).__name__}: {exc}")
+        if value is None:
+            continue
+        if fact in _VECTOR_FACTS:
+            if not isinstance(value, (int, float)):
+                _vector_of(backend, fact, value, n)
+        elif fact in ("physics_dt", "encoder_counts", "coulomb_eps"):
+            if not isinstance(value, (int, float)) or not value > 0:
+                _fail(backend, f"{fact} must be None or a number > 0, got {value!r}")
+            if fact == "physics_dt" and value > dt * (1 + 1e-9):
+                _fail(backend, f"physics_dt={value} must not exceed control_dt={dt}")
+        elif fact in ("velocity_source", "robot"):
+            if not isinstance(value, str):
+                _fail(backend, f"{fact} must be None or a str, got {value!r}")
+        elif fact == "address":
+            if not (isinstance(value, tuple) and len(value) == 2):
+                _fail(backend, f"address must be None or a (host, port) tuple, got {value!r}")
+        elif fact == "stats" and not isinstance(value, Mapping):
+            _fail(backend, f"stats must be None or a mapping of counters, got {type(value).__name__}")
+    if backend.facts() != {f: getattr(backend, f) for f in FACTS if getattr(backend, f) is not None}:
+        _fail(backend, "facts() must return exactly the FACTS that are not None")
+
+
+def _vector_of(backend, name: str, value, n: int) -> list[float]:
+    try:
+        values = [float(v) for v in value]
+    except (TypeError, ValueError):
+        _fail(backend, f"{name} must be None or a sequence of {n} floats, got {value!r}")
+    if len(values) != n:
+        _fail(backend, f"{name} must have length n_dof={n}, got {len(values)}")
+    return values
+
+
 def check_backend(backend_factory: Callable[[], Backend], *, n_steps: int = 5) -> None:
     """Check that backends made by ``backend_factory`` follow the Backend contract.
 
@@ -81,7 +131,13 @@ def check_backend(backend_factory: Callable[[], Backend], *, n_steps: int = 5) -
     :class:`~dynid_env.errors.InputError`; ``step`` before ``reset`` raises a
     :class:`~dynid_env.errors.DynIdError`; a backend claiming
     ``deterministic`` reproduces the same states from the same seed on a second
-    instance; ``close`` is idempotent and works as a context manager.
+    instance; ``close`` is idempotent and works as a context manager.  The
+    attributes the contract names beyond the five calls have their documented
+    types: ``model`` (None or of ``n_dof`` joints), ``effort_limits`` (None or
+    ``n_dof`` values > 0), every name in :data:`~dynid_env.plugins.backend.FACTS`
+    (readable; None or of the documented kind, per-joint ones of length
+    ``n_dof``; ``physics_dt <= control_dt``), ``facts()``, and ``disable()``
+    (returns None or a valid :class:`BackendState`).
 
     Raises
     ------
@@ -102,6 +158,7 @@ def check_backend(backend_factory: Callable[[], Backend], *, n_steps: int = 5) -
             _fail(backend, f"control_dt must be a positive float, got {dt!r}")
         if not isinstance(backend.deterministic, bool):
             _fail(backend, f"deterministic must be a bool, got {backend.deterministic!r}")
+        _check_contract_attributes(backend, n, dt)
 
         try:
             backend.step([0.0] * n)
@@ -143,6 +200,10 @@ def check_backend(backend_factory: Callable[[], Backend], *, n_steps: int = 5) -
                 other.close()
             if first != second:
                 _fail(backend, "claims deterministic but two instances with the same seed gave different states")
+
+        result = backend.disable()
+        if result is not None:
+            _check_state(backend, result, n)
     finally:
         backend.close()
     backend.close()  # idempotent

@@ -46,7 +46,8 @@ with SafetySupervisor(PyBulletBackend(model=model)) as arm:
 #    names the cause, and run_supervised saves the partial recording, marked incomplete.
 out = Path(tempfile.mkdtemp()) / "run.npz"
 with RobotServer(torque_noise_std=(0.5, 0.05)) as server, LossyLink(server.address) as link:
-    arm = NetworkBackend(address=link.address, model=model, timeout=0.3)
+    # stale_after: a busy machine must not look stale before the cable is pulled
+    arm = NetworkBackend(address=link.address, model=model, timeout=0.3, stale_after=0.5)
 
     def pull_the_cable(done, total):
         if done == 1:

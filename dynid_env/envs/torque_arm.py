@@ -167,7 +167,7 @@ class TorqueArmEnv(gym.Env):
         self.backend = self._make_backend(options.get("backend", "pybullet"), robot, options.get("tip_link"),
                                           dict(options.get("backend_options") or {}))
         self.backend = self._supervise(self.backend, options.get("safety"))
-        self.model = getattr(self.backend, "model", None)
+        self.model = self.backend.model
         self._backend_step = _unchecked_step(self.backend)
         n = self.n_dof = self.backend.n_dof
         self.dt = self.backend.control_dt
@@ -207,7 +207,7 @@ class TorqueArmEnv(gym.Env):
             self.supervised = True
             return backend
         if safety is None:
-            safety = not getattr(backend, "deterministic", True)
+            safety = not backend.deterministic
         if safety is False:
             self.supervised = False
             return backend
@@ -240,7 +240,7 @@ class TorqueArmEnv(gym.Env):
         n = self.n_dof
         lim = getattr(self.model, "limits", None)
         if lim is None:  # backends without a model (fake double integrator, replay)
-            effort = getattr(self.backend, "effort_limits", None)
+            effort = self.backend.effort_limits
             effort = np.full(n, 100.0) if effort is None or not np.all(np.isfinite(effort)) else np.asarray(effort)
             return np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf), effort
         return (np.asarray(lim.lower, float), np.asarray(lim.upper, float), np.asarray(lim.velocity, float),
@@ -263,8 +263,9 @@ class TorqueArmEnv(gym.Env):
         ddq_max = self._acceleration_bound(effort)
         dq_obs = dq_hi + self.dt * ddq_max
         q_obs_lo, q_obs_hi = q_lo - self.dt * dq_obs, q_hi + self.dt * dq_obs
-        noise = np.asarray(getattr(self.backend, "torque_noise_std", 0.0)) * np.ones(n)
-        bias = np.abs(np.asarray(getattr(self.backend, "torque_bias", 0.0))) * np.ones(n)
+        facts = self.backend.facts()  # the Backend contract's FACTS (None-valued ones left out)
+        noise = np.asarray(facts.get("torque_noise_std", 0.0)) * np.ones(n)
+        bias = np.abs(np.asarray(facts.get("torque_bias", 0.0))) * np.ones(n)
         tau_hi = 2.0 * effort + bias + 10.0 * noise
         lo = [q_obs_lo, -dq_obs, -tau_hi]
         hi = [q_obs_hi, dq_obs, tau_hi]

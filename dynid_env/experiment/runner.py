@@ -68,12 +68,11 @@ def _backend_of(target) -> Backend:
 def _backend_metadata(backend) -> dict:
     meta = {"backend": type(backend).name, "deterministic": backend.deterministic,
             "control_rate": 1.0 / backend.control_dt}
-    for attr in ("physics_dt", "torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
-                 "coulomb_eps_per_joint", "velocity_source"):
-        value = getattr(backend, attr, None)
+    for attr in backend.RECORDED_FACTS:  # named by the Backend contract
+        value = getattr(backend, attr)
         if value is not None:
             meta[attr] = value.tolist() if isinstance(value, np.ndarray) else value
-    model = getattr(backend, "model", None)
+    model = backend.model
     if model is not None:
         from dynid_env.model.robots import robot_reference
 
@@ -147,12 +146,12 @@ def run_experiment(target, trajectory, *, periods: int = 1, controller=None, log
     if q_ref.shape[1] != n:
         raise InputError(f"the trajectory has {q_ref.shape[1]} joints, the backend {n}")
     if controller is None:
-        model = model if model is not None else getattr(backend, "model", None)
+        model = model if model is not None else backend.model
         if model is None:
             raise InputError("no controller given and the backend has no model for the default ComputedTorque")
         controller = ComputedTorque(model)
     if isinstance(getattr(controller, "coulomb_eps", None), str):  # "auto": the simulated arm's smoothing
-        controller.coulomb_eps = getattr(getattr(backend, "unwrapped", backend), "coulomb_eps_per_joint", None)
+        controller.coulomb_eps = backend.coulomb_eps_per_joint
     controller.plan(t_grid, q_ref, dq_ref, ddq_ref, dt)
 
     n_log = periods * k_per // decim

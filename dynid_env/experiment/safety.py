@@ -51,11 +51,14 @@ is ``hold_torque_fraction``.  Holding needs trustworthy measurements and a
 working backend: after NaN, stale or out-of-order data or a drive fault the
 supervisor commands zero torque instead, and after a backend error it sends
 nothing more (the backend needs a reset).  Then, if the wrapped backend
-offers ``disable()`` (the network bridge does) and ``disable_on_stop`` is
-true, it disables the drives.  Finally it records the stop in
+has drives to switch off (it overrides :meth:`Backend.disable
+<dynid_env.plugins.backend.Backend.disable>`, as the network bridge does) and
+``disable_on_stop`` is true, it disables them.  Finally it records the stop in
 :attr:`SafetySupervisor.events` and :attr:`SafetySupervisor.stop_reason` and
-raises :class:`~dynid_env.errors.SafetyStop` whose ``reason`` is one of
-:data:`STOP_REASONS`, so :func:`~dynid_env.experiment.runner.run_experiment` attaches
+raises :class:`~dynid_env.errors.SafetyStop` whose ``reason`` is a
+:class:`~dynid_env.errors.StopReason` (a key of :data:`STOP_REASONS`; for an
+error of the wrapped backend, the ``reason`` the backend gave its
+:class:`~dynid_env.errors.BackendError` -- the message text is never read), so :func:`~dynid_env.experiment.runner.run_experiment` attaches
 the partial recording.  Every further :meth:`~SafetySupervisor.step` raises
 until :meth:`~SafetySupervisor.reset`.
 
@@ -68,287 +71,33 @@ step returns.  Python cannot interrupt a call that never returns, which is
 why every backend must bound its waits.
 """
 
+# Over 500 lines for a reason: one class whose per-step checks, hot path and stop actions share
+# its state; the trajectory check and the stop reasons/events live in their own modules.
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from operator import le as _le
 
 import numpy as np
 
-from dynid_env.plugins.backend import Backend, BackendState, Status
+from dynid_env.errors import (BackendError, DynIdError, InputError, SafetyStop, ShapeError, StopReason,
+                              UnsafeCommandError)
+from dynid_env.experiment.safety_events import STOP_REASONS, TRUSTED, ZERO_ONLY, SafetyEvent
+from dynid_env.experiment.trajectory_check import TrajectoryCheck, check_trajectory, limit_arrays
+from dynid_env.experiment.trajectory_check import per_joint_limit as _per_joint
+from dynid_env.input_checks import as_float_array, reject_unknown
+from dynid_env.plugins.backend import Backend, BackendState, Status, forward_facts
 
-from dynid_env.errors import (BackendError, BackendTimeoutError, DynIdError, InputError, ProtocolError, SafetyStop,
-                     ShapeError, UnsafeCommandError)
-from dynid_env.input_checks import as_float_array, check_limit_values, per_joint, reject_unknown
+__all__ = ["SafetySupervisor", "SafetyEvent", "TrajectoryCheck", "check_trajectory", "STOP_REASONS", "StopReason"]
 
-__all__ = ["SafetySupervisor", "SafetyEvent", "TrajectoryCheck", "check_trajectory", "STOP_REASONS"]
-
-#: Every ``SafetyStop.reason`` the supervisor raises, with what it means.
-STOP_REASONS: dict[str, str] = {
-    "trajectory_limits": "the trajectory leaves the position, velocity, acceleration or torque limits (before motion)",
-    "reset_limits": "the start state given to reset() is outside the limits (before motion)",
-    "position_limit": "a measured joint position left the limits widened by position_margin",
-    "velocity_limit": "a measured joint speed exceeded the velocity limit plus velocity_margin",
-    "torque_limit": "a command exceeded the torque limits and on_torque_limit='refuse'",
-    "nan_command": "a commanded torque was NaN or infinite",
-    "bad_command": "a command had the wrong shape or was not numeric",
-    "nan_state": "the backend returned NaN or inf in t, q, dq or tau_measured",
-    "out_of_order": "time did not increase from one state to the next (reordered or repeated data)",
-    "stale": "the backend flagged the state Status.STALE (no fresh sample in time)",
-    "backend_fault": "the backend reported Status.FAULT",
-    "drives_disabled": "the backend reported Status.DISABLED (drives off)",
-    "end_of_data": "a replayed log ran out (Status.END_OF_DATA)",
-    "timeout": "the backend gave up waiting (BackendTimeoutError: lost packets, dead or stalled controller)",
-    "connection_lost": "nothing answers at the controller's address any more (it died or was stopped)",
-    "protocol_error": "the backend received malformed or unexpected data (ProtocolError)",
-    "backend_error": "any other error of the wrapped backend",
-    "watchdog": "one step took longer than step_timeout seconds of wall-clock time",
-    "interrupted": "KeyboardInterrupt (Ctrl-C) during a step",
-    "experiment_error": "the code driving the supervisor failed between steps (emergency_stop)",
-    "stopped": "step() after a stop, before reset()",
-}
-
-# Causes after which the backend still works and its measurements can be trusted: the
-# configured on_stop applies.  For the others see _stop_action().
-_TRUSTED = frozenset({"position_limit", "velocity_limit", "torque_limit", "nan_command", "bad_command",
-                      "watchdog"})
-# The backend works but its measurements are not trusted: zero torque only (holding on
-# NaN, stale or reordered data would chase a wrong position).
-_ZERO_ONLY = frozenset({"nan_state", "out_of_order", "stale", "backend_fault", "drives_disabled", "interrupted",
-                        "experiment_error"})
+R = StopReason
 _STOP_BITS = int(Status.STALE | Status.FAULT | Status.DISABLED | Status.END_OF_DATA)
 
 
-@dataclass(frozen=True)
-class SafetyEvent:
-    """One thing the supervisor noticed.
-
-    Attributes
-    ----------
-    t : float
-        Backend time (s since reset) of the last good state when it happened.
-    reason : str
-        A key of :data:`STOP_REASONS` for stops, ``"torque_clamped"`` for the
-        first clamped command of a run.
-    detail : str
-        What exactly happened (joint, value, limit; the backend's message), and
-        for stops what the supervisor did about it.
-    wall_time : float
-        ``time.time()`` when it happened.
-    """
-
-    t: float
-    reason: str
-    detail: str
-    wall_time: float = field(default_factory=time.time)
-
-    def to_dict(self) -> dict:
-        return {"t": self.t, "reason": self.reason, "detail": self.detail, "wall_time": self.wall_time}
-
-
-@dataclass(frozen=True)
-class TrajectoryCheck:
-    """What :func:`check_trajectory` found on its grid (the trajectory passed).
-
-    Attributes
-    ----------
-    n_samples : int
-        Grid points of one period.
-    dt : float
-        Grid spacing (s).
-    peak : dict of str -> array (n_dof,)
-        Largest ``|dq|``, ``|ddq|`` and ``|tau|`` per joint (``"velocity"``,
-        ``"acceleration"``, ``"torque"``; torque only if a model was given) and
-        the range ``"position_min"``, ``"position_max"``.
-    margin : dict of str -> array (n_dof,)
-        ``limit - peak`` per quantity (positions: distance to the nearer bound);
-        ``inf`` for an unbounded quantity.
-    torque_checked : bool
-        False when no model (or no finite effort limit) was available.
-    """
-
-    n_samples: int
-    dt: float
-    peak: dict
-    margin: dict
-    torque_checked: bool
-
-    def to_dict(self) -> dict:
-        def clean(v):
-            return [float(x) if math.isfinite(x) else None for x in np.asarray(v, dtype=float)]
-
-        return {"n_samples": self.n_samples, "dt": self.dt, "torque_checked": self.torque_checked,
-                "peak": {k: clean(v) for k, v in self.peak.items()},
-                "margin": {k: clean(v) for k, v in self.margin.items()}}
-
-
-# -- limits ---------------------------------------------------------------------------------------
-def _per_joint(value, n: int, name: str) -> np.ndarray:
-    arr = per_joint(value, n, name)
-    if np.any(np.isnan(arr)):
-        raise InputError(f"{name} must not be NaN, got {arr.tolist()}")
-    return arr
-
-
-def _limit_arrays(limits, n: int | None, *, effort=None) -> dict:
-    """lower, upper, velocity, acceleration, effort as float arrays (missing ones: unbounded)."""
-    out = {}
-    for key in ("lower", "upper", "velocity", "acceleration", "effort"):
-        value = getattr(limits, key, None)
-        if key == "effort" and effort is not None:
-            value = effort
-        if value is None:
-            if key in ("lower", "upper"):
-                raise InputError(f"limits need lower and upper joint positions; {type(limits).__name__} has no "
-                                 f"{key!r} (pass the model's limits or a TrajectoryLimits)")
-            value = np.inf
-        if n is None:
-            n = int(np.size(value))
-        out[key] = _per_joint(value, n, f"limits.{key}")
-    out["lower"] = np.where(np.isfinite(out["lower"]), out["lower"], -np.inf)
-    check_limit_values(out, positive=("velocity", "acceleration", "effort"))
-    return out
-
-
-# -- the trajectory check ---------------------------------------------------------------------------
-_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2", "torque": "N*m"}
-_SYMBOL = {"position": "q", "velocity": "|dq|", "acceleration": "|ddq|", "torque": "|tau|"}
-
-
-def check_trajectory(trajectory, limits=None, *, model=None, theta=None, effort=None, oversample: int = 10,
-                     rate: float = 100.0, rtol: float = 1e-6) -> TrajectoryCheck:
-    r"""Refuse a trajectory that would leave the limits, before anything moves.
-
-    One period ``[0, T)`` is sampled on the grid ``t_k = k / (rate * oversample)``
-    (by default the 1 kHz grid on which :mod:`dynid_env.design.optimizer` enforces the
-    limits) and, per joint :math:`j` and sample :math:`k`, checked for
-
-    .. math:: l_j \le q_j(t_k) \le u_j,\quad |\dot q_j(t_k)| \le \dot q_{j,max},\quad
-              |\ddot q_j(t_k)| \le \ddot q_{j,max},\quad
-              |\tau_j(t_k)| \le \tau_{j,max},\quad
-              \tau = \mathrm{ID}(q, \dot q, \ddot q; \theta)
-
-    each with a relative tolerance ``rtol`` (rounding of designs whose limits
-    are active).  The torque is the model's inverse dynamics (friction
-    included) with ``theta`` (default the model's nominal parameters); it is
-    checked only if a model and finite effort limits are available.
-
-    Parameters
-    ----------
-    trajectory : object with ``period`` and ``sample(t)`` or ``evaluate(t)``
-        returning ``(q, dq, ddq)``, each of shape (K, n_dof)
-        (e.g. :class:`~dynid_env.trajectory.fourier.FourierTrajectory`).
-    limits : JointLimits, TrajectoryLimits or any object with ``lower``,
-        ``upper`` and optionally ``velocity``, ``acceleration``, ``effort``
-        (arrays of shape (n_dof,)); default ``model.limits``.
-    model : robot model, optional
-        With ``inverse_dynamics(q, dq, ddq, theta)`` for the torque check.
-    theta : array (n_params,), optional
-        Parameters for the inverse dynamics (default ``model.theta``).
-    effort : array (n_dof,), optional
-        Torque limits (N*m), overriding ``limits.effort``.
-    oversample, rate : int, float
-        Grid density: ``rate * oversample`` samples per second.
-    rtol : float
-        Relative tolerance of every comparison.
-
-    Returns
-    -------
-    TrajectoryCheck
-        Peaks and margins, when the trajectory passes.
-
-    Raises
-    ------
-    SafetyStop
-        ``reason="trajectory_limits"``; the message names the joint, the
-        quantity, the time and the value of the worst violation and lists any
-        other violated quantities.  The exception carries ``violations``, a
-        list of dicts (joint, quantity, t, value, limit).
-    """
-    from dynid_env.experiment.runner import reference_grid
-
-    if limits is None:
-        limits = getattr(model, "limits", None)
-        if limits is None:
-            raise InputError("check_trajectory needs limits= (or a model with .limits)")
-    if isinstance(oversample, bool) or int(oversample) != oversample or oversample < 1:
-        raise InputError(f"oversample must be a positive integer, got {oversample!r}")
-    if not (float(rate) > 0 and math.isfinite(float(rate))):
-        raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
-    period = float(trajectory.period)
-    n_grid = int(math.ceil(period * float(rate) * int(oversample) - 1e-9))
-    if n_grid < 2:
-        raise InputError(f"a period of {period:g} s gives {n_grid} grid point(s) at {rate:g} Hz x {oversample}; "
-                         "raise rate or oversample")
-    t = np.arange(n_grid) * (period / n_grid)
-    q, dq, ddq = reference_grid(trajectory, t)
-    n = q.shape[1]
-    lim = _limit_arrays(limits, n, effort=effort)
-    for name, arr in (("q", q), ("dq", dq), ("ddq", ddq)):
-        if not np.all(np.isfinite(arr)):
-            k, j = (int(i) for i in np.argwhere(~np.isfinite(arr))[0])
-            raise SafetyStop(f"trajectory refused before any motion: {name} of joint {j + 1} is {arr[k, j]} at "
-                             f"t = {t[k]:.4f} s", reason="trajectory_limits")
-    signals = {"position": q, "velocity": np.abs(dq), "acceleration": np.abs(ddq)}
-    torque_checked = model is not None and bool(np.any(np.isfinite(lim["effort"])))
-    if torque_checked:
-        th = getattr(model, "theta", None) if theta is None else theta
-        if th is None:
-            raise InputError("the torque check needs theta= (the model has no nominal theta)")
-        signals["torque"] = np.abs(np.asarray(model.inverse_dynamics(q, dq, ddq, th), dtype=float))
-
-    violations = []
-    margin, peak = {}, {}
-
-    def excess(values, bound, sign):
-        # sign * value <= bound (+ tolerance); returns the amount beyond it per sample
-        tol = rtol * np.where(np.isfinite(bound), np.maximum(np.abs(bound), 1e-12), 0.0)
-        return sign * values - (bound + tol)
-
-    for kind, values in signals.items():
-        if kind == "position":
-            peak["position_min"], peak["position_max"] = values.min(axis=0), values.max(axis=0)
-            margin[kind] = np.minimum(lim["upper"] - peak["position_max"], peak["position_min"] - lim["lower"])
-            checks = ((values, lim["upper"], 1.0, "upper"), (values, -lim["lower"], -1.0, "lower"))
-        else:
-            bound = lim[{"velocity": "velocity", "acceleration": "acceleration", "torque": "effort"}[kind]]
-            peak[kind] = values.max(axis=0)
-            margin[kind] = bound - peak[kind]
-            checks = ((values, bound, 1.0, "limit"),)
-        for vals, bound, sign, side in checks:
-            over = excess(vals, bound[None, :], sign)
-            for j in np.flatnonzero((over > 0).any(axis=0)):
-                k = int(np.argmax(over[:, j]))
-                limit_value = sign * bound[j]
-                violations.append({"joint": int(j) + 1, "quantity": kind, "side": side, "t": float(t[k]),
-                                   "value": float(vals[k, j]), "limit": float(limit_value),
-                                   "relative": float(over[k, j] / max(abs(bound[j]), 1e-12))})
-    if violations:
-        violations.sort(key=lambda v: -v["relative"])
-        worst = violations[0]
-        unit = _UNITS[worst["quantity"]]
-        if worst["quantity"] == "position":
-            side = "above the upper" if worst["side"] == "upper" else "below the lower"
-            what = f"q = {worst['value']:.6g} {unit}, {side} limit {worst['limit']:.6g} {unit}"
-        else:
-            what = (f"{_SYMBOL[worst['quantity']]} = {worst['value']:.6g} {unit}, beyond the limit "
-                    f"{worst['limit']:.6g} {unit}")
-        others = sorted({(v["joint"], v["quantity"]) for v in violations[1:]} - {(worst["joint"], worst["quantity"])})
-        also = ("; also violated: " + ", ".join(f"joint {j} {kind}" for j, kind in others)) if others else ""
-        exc = SafetyStop(
-            f"trajectory refused before any motion: joint {worst['joint']} {worst['quantity']} limit violated at "
-            f"t = {worst['t']:.4f} s: {what}{also} (checked on {n_grid} samples of the {period:g} s period, "
-            f"every {1e3 * period / n_grid:.3g} ms); scale the trajectory down or redesign it within the limits",
-            reason="trajectory_limits")
-        exc.violations = violations
-        raise exc
-    return TrajectoryCheck(n_samples=n_grid, dt=period / n_grid, peak=peak, margin=margin,
-                           torque_checked=torque_checked)
-
 
 # -- the supervisor -----------------------------------------------------------------------------------
+@forward_facts
 class SafetySupervisor(Backend):
     """Wrap ``backend`` so that it cannot be driven outside its limits (see the module docstring).
 
@@ -386,8 +135,8 @@ class SafetySupervisor(Backend):
     hold_torque_fraction : float
         Bound of the hold torque as a fraction of the torque limits (default 0.5).
     disable_on_stop : bool
-        Call the backend's ``disable()`` after the stop action, if it has one
-        (default True).
+        Call the backend's ``disable()`` after the stop action, if it has
+        drives (overrides ``Backend.disable``; default True).
 
     Attributes
     ----------
@@ -406,9 +155,8 @@ class SafetySupervisor(Backend):
     _OPTIONS = ("limits", "model", "theta", "effort", "on_stop", "on_torque_limit", "position_margin",
                 "velocity_margin", "step_timeout", "hold_time", "hold_kp", "hold_kd", "hold_torque_fraction",
                 "disable_on_stop")
-    # read-only facts the runner and the environment look up on a backend (metadata, spaces)
-    _DELEGATED = frozenset({"torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
-                            "coulomb_eps", "coulomb_eps_per_joint", "velocity_source", "physics_dt", "stats", "address", "robot"})
+    # The Backend contract's FACTS (noise, encoder, link statistics) read through to the
+    # wrapped backend (@forward_facts); nothing else does.
 
     def __init__(self, backend: Backend, **options) -> None:
         reject_unknown(options, "SafetySupervisor", self._OPTIONS)
@@ -420,7 +168,7 @@ class SafetySupervisor(Backend):
         n = backend.n_dof
         self.model = options.get("model")
         if self.model is None:
-            self.model = getattr(backend, "model", None)
+            self.model = backend.model
         if self.model is not None and self.model.n_dof != n:
             raise ShapeError(f"the model has {self.model.n_dof} joints, the backend {n}")
         self.theta = options.get("theta")
@@ -430,11 +178,11 @@ class SafetySupervisor(Backend):
         if limits is None:
             raise InputError("SafetySupervisor needs limits= (or a model with .limits) to know what is safe")
         self.limits = limits
-        lim = _limit_arrays(limits, n)
+        lim = limit_arrays(limits, n)
         effort = options.get("effort")
         if effort is None:
             effort = lim["effort"]
-            backend_effort = getattr(backend, "effort_limits", None)
+            backend_effort = backend.effort_limits
             if backend_effort is not None:
                 effort = np.minimum(effort, _per_joint(backend_effort, n, "backend.effort_limits"))
         lim["effort"] = _per_joint(effort, n, "effort")
@@ -487,14 +235,6 @@ class SafetySupervisor(Backend):
             raise InputError(f"{name} must be a finite number of seconds > 0, got {value}")
         return value
 
-    def __getattr__(self, name: str):
-        # Only called for attributes not found normally: pass read-only sensor facts through
-        # (never methods such as step_reference, which would bypass the supervisor).
-        inner = self.__dict__.get("backend")
-        if name in SafetySupervisor._DELEGATED and inner is not None:
-            return getattr(inner, name)
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-
     # -- Backend interface --------------------------------------------------------------------
     @property
     def n_dof(self) -> int:
@@ -538,7 +278,7 @@ class SafetySupervisor(Backend):
         Raises
         ------
         SafetyStop
-            ``reason="reset_limits"`` if ``q0`` / ``dq0`` is outside the limits
+            ``reason=R.RESET_LIMITS`` if ``q0`` / ``dq0`` is outside the limits
             (nothing is sent to the backend), or a state cause (``"nan_state"``,
             ``"position_limit"``, ...) if the state after the reset is unsafe.
         """
@@ -556,8 +296,8 @@ class SafetySupervisor(Backend):
             else:
                 j = int(bad_v[0])
                 detail = f"dq0 of joint {j + 1} is {dq0[j]!r} rad/s, beyond the limit {lim['velocity'][j]:.6g} rad/s"
-            self.events.append(SafetyEvent(0.0, "reset_limits", detail))
-            raise SafetyStop(f"reset refused before any motion: {detail}", reason="reset_limits")
+            self.events.append(SafetyEvent(0.0, R.RESET_LIMITS, detail))
+            raise SafetyStop(f"reset refused before any motion: {detail}", reason=R.RESET_LIMITS)
         self.stop_reason = None
         self._stop_message = None
         self.events = []
@@ -592,15 +332,15 @@ class SafetySupervisor(Backend):
             bad = None if len(cmd) == n else f"expected a command of shape ({n},), got {np.shape(tau)}"
         except (TypeError, ValueError):
             bad = f"expected a command of {n} numbers, got {tau!r}"
-        bad_reason = "bad_command"
+        bad_reason = R.BAD_COMMAND
         if bad is None and not math.isfinite(total):
             j = next(j for j, v in enumerate(cmd) if not math.isfinite(v))
-            bad, bad_reason = f"commanded torque of joint {j + 1} is {cmd[j]!r}", "nan_command"
+            bad, bad_reason = f"commanded torque of joint {j + 1} is {cmd[j]!r}", R.NAN_COMMAND
         if self.stop_reason is not None:
             if bad is not None:  # the Backend contract: a bad command is an InputError, stopped or not
-                raise UnsafeCommandError(f"{bad} (and the supervisor is stopped)", reason="stopped")
+                raise UnsafeCommandError(f"{bad} (and the supervisor is stopped)", reason=R.STOPPED)
             raise SafetyStop(f"the safety supervisor stopped the arm ({self.stop_reason}: {self._stop_message}); "
-                             "call reset() before stepping again", reason="stopped")
+                             "call reset() before stepping again", reason=R.STOPPED)
         if self._state is None:
             raise BackendError("step() called before reset(); call reset(q0) first")
         if bad is not None:
@@ -611,7 +351,7 @@ class SafetySupervisor(Backend):
             j = next(j for j, (v, e) in enumerate(zip(cmd, effort)) if abs(v) > e)
             what = f"command {cmd[j]:.6g} N*m of joint {j + 1} beyond its torque limit {effort[j]:.6g} N*m"
             if self.on_torque_limit == "refuse":
-                self._stop("torque_limit", what)
+                self._stop(R.TORQUE_LIMIT, what)
             if self.clamped_steps == 0:
                 self.events.append(SafetyEvent(float(self._state.t), "torque_clamped", what + " (clamped; "
                                                "later clamps are only counted)"))
@@ -621,9 +361,11 @@ class SafetySupervisor(Backend):
         try:
             state = self.backend.step(np.array(cmd))
         except KeyboardInterrupt as exc:
-            self._stop("interrupted", "KeyboardInterrupt during the backend step", cause=exc)
+            self._stop(R.INTERRUPTED, "KeyboardInterrupt during the backend step", cause=exc)
         except DynIdError as exc:
-            self._stop(_classify(exc), f"{type(exc).__name__}: {exc}", cause=exc, backend_ok=False)
+            # the backend named the cause where it raised (BackendError.reason); never parse the text
+            reason = exc.reason if isinstance(exc, BackendError) else R.BACKEND_ERROR
+            self._stop(reason, f"{type(exc).__name__}: {exc}", cause=exc, backend_ok=False)
         elapsed = time.monotonic() - start
         if elapsed > self.max_step_seconds:
             self.max_step_seconds = elapsed
@@ -631,7 +373,7 @@ class SafetySupervisor(Backend):
         prev_t = self._state.t
         self._state = state
         if elapsed > self.step_timeout:
-            self._stop("watchdog", f"the backend step took {elapsed:.3g} s of wall-clock time, more than "
+            self._stop(R.WATCHDOG, f"the backend step took {elapsed:.3g} s of wall-clock time, more than "
                                    f"step_timeout = {self.step_timeout:g} s")
         q_l = self._quick_check(state, prev_t)
         if q_l is None:
@@ -689,30 +431,30 @@ class SafetySupervisor(Backend):
             dq = None if state.dq is None else np.asarray(state.dq, dtype=float)
             tau_m = np.asarray(state.tau_measured, dtype=float)
         except (TypeError, ValueError) as exc:
-            self._stop("nan_state", f"the backend returned a non-numeric state: {exc}")
+            self._stop(R.NAN_STATE, f"the backend returned a non-numeric state: {exc}")
         n = self.n_dof
         for name, arr in (("q", q), ("dq", dq), ("tau_measured", tau_m)):
             if arr is not None and arr.shape != (n,):
-                self._stop("nan_state", f"the backend returned {name} of shape {arr.shape}, expected ({n},)")
+                self._stop(R.NAN_STATE, f"the backend returned {name} of shape {arr.shape}, expected ({n},)")
         if not math.isfinite(t):
-            self._stop("nan_state", f"the backend returned time t = {t!r}")
+            self._stop(R.NAN_STATE, f"the backend returned time t = {t!r}")
         for name, arr in (("q", q), ("dq", dq), ("tau_measured", tau_m)):
             if arr is not None and not np.all(np.isfinite(arr)):
                 j = int(np.flatnonzero(~np.isfinite(arr))[0])
-                self._stop("nan_state", f"the backend returned {name} of joint {j + 1} = {arr[j]!r} at t = {t:.6g} s")
+                self._stop(R.NAN_STATE, f"the backend returned {name} of joint {j + 1} = {arr[j]!r} at t = {t:.6g} s")
         if not t > t_prev:
-            self._stop("out_of_order", f"time did not increase: a state at t = {t!r} s followed one at "
+            self._stop(R.OUT_OF_ORDER, f"time did not increase: a state at t = {t!r} s followed one at "
                                        f"t = {t_prev!r} s (reordered, repeated or stale data)")
         status = Status(state.status)
-        for flag, reason in ((Status.STALE, "stale"), (Status.FAULT, "backend_fault"),
-                             (Status.DISABLED, "drives_disabled"), (Status.END_OF_DATA, "end_of_data")):
+        for flag, reason in ((Status.STALE, R.STALE), (Status.FAULT, R.BACKEND_FAULT),
+                             (Status.DISABLED, R.DRIVES_DISABLED), (Status.END_OF_DATA, R.END_OF_DATA)):
             if status & flag:
                 self._stop(reason, f"the backend reported status {status!r} at t = {t:.6g} s")
         out = np.flatnonzero((q < self._q_lo) | (q > self._q_hi))
         if out.size:
             j = int(out[0])
             lim = self._lim
-            self._stop("position_limit", f"joint {j + 1} at q = {q[j]:.6g} rad, outside [{lim['lower'][j]:.6g}, "
+            self._stop(R.POSITION_LIMIT, f"joint {j + 1} at q = {q[j]:.6g} rad, outside [{lim['lower'][j]:.6g}, "
                                          f"{lim['upper'][j]:.6g}] rad widened by the margin "
                                          f"{self.position_margin[j]:g} rad, at t = {t:.6g} s")
         v = dq
@@ -722,12 +464,12 @@ class SafetySupervisor(Backend):
             fast = np.flatnonzero(np.abs(v) > self._v_max)
             if fast.size:
                 j = int(fast[0])
-                self._stop("velocity_limit", f"joint {j + 1} at |dq| = {abs(v[j]):.6g} rad/s, beyond the limit "
+                self._stop(R.VELOCITY_LIMIT, f"joint {j + 1} at |dq| = {abs(v[j]):.6g} rad/s, beyond the limit "
                                              f"{self._lim['velocity'][j]:.6g} rad/s plus the margin "
                                              f"{self.velocity_margin[j]:g} rad/s, at t = {t:.6g} s")
 
     # -- stopping -------------------------------------------------------------------------------
-    def _stop(self, reason: str, detail: str, *, cause: BaseException | None = None, error=SafetyStop,
+    def _stop(self, reason: StopReason, detail: str, *, cause: BaseException | None = None, error=SafetyStop,
               backend_ok: bool = True):
         """Make the arm safe, record why, and raise SafetyStop (never returns)."""
         t = float(self._safe.t) if self._safe is not None else 0.0
@@ -744,9 +486,9 @@ class SafetySupervisor(Backend):
     def _stop_action(self, reason: str, backend_ok: bool) -> str:
         """Apply the stop action suited to ``reason``; returns what was done, for the record."""
         done = []
-        usable = backend_ok and (reason in _TRUSTED or reason in _ZERO_ONLY)
+        usable = backend_ok and (reason in TRUSTED or reason in ZERO_ONLY)
         if usable:
-            mode = self.on_stop if reason in _TRUSTED and self._safe is not None else "zero"
+            mode = self.on_stop if reason in TRUSTED and self._safe is not None else "zero"
             try:
                 if mode == "hold":
                     done.append(self._hold())
@@ -757,10 +499,11 @@ class SafetySupervisor(Backend):
                 done.append(f"the {mode} stop action failed ({type(exc).__name__}: {exc})")
         else:
             done.append("sent nothing more to the backend (it failed; it needs a reset)")
-        disable = getattr(self.backend, "disable", None)
-        if self.disable_on_stop and callable(disable):
+        # Backend.disable() is a no-op for backends without drives; say so only for those with some
+        has_drives = type(self.backend).disable is not Backend.disable
+        if self.disable_on_stop and has_drives:
             try:
-                disable()
+                self.backend.disable()
                 done.append("disabled the drives")
             except (DynIdError, KeyboardInterrupt) as exc:
                 done.append(f"could not disable the drives ({type(exc).__name__}: {exc}); the controller's "
@@ -805,7 +548,7 @@ class SafetySupervisor(Backend):
         return (f"held the last safe position for {self.hold_time:g} s ({n_steps} steps; then |q - q_safe| = "
                 f"{err:.3g} rad, |dq| = {speed:.3g} rad/s)")
 
-    def emergency_stop(self, reason: str = "experiment_error", detail: str = "emergency stop requested") -> None:
+    def emergency_stop(self, reason: StopReason | str = R.EXPERIMENT_ERROR, detail: str = "emergency stop requested") -> None:
         """Stop now (zero torque, disable) from outside a step, e.g. after an unexpected exception.
 
         Does nothing if already stopped; never raises.
@@ -813,21 +556,8 @@ class SafetySupervisor(Backend):
         if self.stop_reason is not None or self._state is None:
             return
         try:
-            self._stop(reason, detail)
+            self._stop(StopReason(reason), detail)
         except SafetyStop:
             pass
 
 
-def _classify(exc: BaseException) -> str:
-    """The stop reason for an exception of the wrapped backend."""
-    text = str(exc)
-    if isinstance(exc, BackendTimeoutError):
-        return "timeout"
-    if isinstance(exc, ProtocolError):
-        # NetworkBackend words these two; fall back to the generic reason for any other backend
-        if "time went from" in text or "out-of-order" in text:
-            return "out_of_order"
-        return "protocol_error"
-    if isinstance(exc, BackendError) and "nothing listens" in text:
-        return "connection_lost"
-    return "backend_error"

@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from dynid_env.errors import DynIdError, InputError, SafetyStop
+from dynid_env.errors import DynIdError, InputError, SafetyStop, StopReason
 from dynid_env.input_checks import reject_unknown
 from dynid_env.experiment.recording import Recording
 from dynid_env.experiment.safety import SafetySupervisor
@@ -85,9 +85,9 @@ def run_supervised(backend, trajectory, *, limits=None, model=None, periods: int
         out_path = Path(out_path)
         if out_path.suffix.lower() not in (".npz", ".csv"):
             raise InputError(f"out_path must end in .npz or .csv, got {out_path}")
-    inner = getattr(getattr(backend, "unwrapped", None), "backend", None)
-    if inner is not None:  # a TorqueArmEnv: supervise the backend it drives
-        backend = inner
+    from dynid_env.experiment.runner import _backend_of, run_experiment
+
+    backend = _backend_of(backend)  # a TorqueArmEnv: supervise the backend it drives
     if isinstance(backend, SafetySupervisor):
         if sup_options or limits is not None:
             raise InputError("backend is already a SafetySupervisor: configure it there, not here "
@@ -98,8 +98,6 @@ def run_supervised(backend, trajectory, *, limits=None, model=None, periods: int
     model = model if model is not None else supervisor.model
     report = supervisor.check_trajectory(trajectory, oversample=oversample, rate=check_rate)
 
-    from dynid_env.experiment.runner import run_experiment
-
     metadata = dict(run_options.pop("metadata", None) or {})
     metadata["backend"] = type(supervisor.backend).name
     try:
@@ -107,7 +105,7 @@ def run_supervised(backend, trajectory, *, limits=None, model=None, periods: int
                              **run_options)
     except DynIdError as exc:
         if not supervisor.stopped:  # the runner or the controller failed, not the supervisor
-            supervisor.emergency_stop("experiment_error", f"{type(exc).__name__}: {exc}")
+            supervisor.emergency_stop(StopReason.EXPERIMENT_ERROR, f"{type(exc).__name__}: {exc}")
         partial = getattr(exc, "partial_recording", None)
         exc.saved_path = None
         if partial is not None:
@@ -122,7 +120,7 @@ def run_supervised(backend, trajectory, *, limits=None, model=None, periods: int
     except BaseException:
         # Not a DynIdError (a bug in a controller, Ctrl-C outside a step): the runner built no
         # partial recording, but the arm must still be made safe before the exception goes up.
-        supervisor.emergency_stop("experiment_error", "the experiment ended with an unexpected exception")
+        supervisor.emergency_stop(StopReason.EXPERIMENT_ERROR, "the experiment ended with an unexpected exception")
         raise
     _mark(rec, supervisor, report, None)
     if out_path is not None:
@@ -134,6 +132,7 @@ def _mark(rec: Recording, supervisor: SafetySupervisor, report, exc) -> None:
     meta = rec.metadata
     meta["complete"] = exc is None
     reason = exc.reason if isinstance(exc, SafetyStop) else supervisor.stop_reason
+    reason = None if reason is None else str(reason)  # the StopReason's value, as users see it
     if exc is not None:
         meta["stop_reason"] = f"{reason}: {exc}" if isinstance(exc, SafetyStop) else f"{type(exc).__name__}: {exc}"
     meta["safety"] = {

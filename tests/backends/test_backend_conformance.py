@@ -79,7 +79,22 @@ class _NotDeterministic(FakeBackend):
         return BackendState(s.t, s.q + self._rng.normal(size=self.n_dof), s.dq, s.tau_measured, s.status)
 
 
+class _WrongFacts(FakeBackend):
+    name = "wrong-facts"
+    torque_noise_std = (0.1, 0.2, 0.3)  # three values for a 2-joint arm
+
+
+class _BadEffort(FakeBackend):
+    name = "bad-effort"
+
+    @property
+    def effort_limits(self):
+        return np.array([1.0, -1.0])
+
+
 @pytest.mark.parametrize("cls, message", [
+    (_WrongFacts, "torque_noise_std must have length n_dof=2"),
+    (_BadEffort, "effort_limits must be > 0"),
     (_IgnoresNaN, "NaN torque must raise"),
     (_WrongClock, "advanced t by"),
     (_NotDeterministic, "claims deterministic"),
@@ -92,3 +107,13 @@ def test_check_backend_reports_the_broken_rule(cls, message):
 def test_backend_base_is_abstract():
     with pytest.raises(TypeError):
         Backend()
+
+
+def test_the_contract_names_every_attribute_that_wrappers_and_the_runner_read():
+    from dynid_env.plugins.backend import FACTS, RECORDED_FACTS
+
+    fake = FakeBackend(n_dof=2)
+    assert fake.model is None and fake.disable() is None and fake.facts() == {}
+    assert set(RECORDED_FACTS) <= set(FACTS)
+    for fact in FACTS:  # a documented default on the base class, no getattr(..., None) needed
+        assert getattr(Backend, fact) is None

@@ -144,6 +144,17 @@ class ScriptedController:
         self.seq += 1
         return P.encode(msg_type, body, seq=self.seq, ack=msg.seq, n_dof=n_dof, t_echo_ns=msg.t_send_ns)
 
+    #: extra keyword arguments of P.encode for this controller's datagrams (session, key)
+    wire: dict = {}
+    #: NetworkBackend options a client needs to talk to it
+    client_options: dict = {}
+
+    def encode_state_for(self, msg, *, ack, t=None):
+        """A STATE acknowledging request ``ack`` (not necessarily ``msg``), with the current seq."""
+        body = P.State(self.t if t is None else t, 0, (self.q,), (0.0,), (0.0,))
+        return P.encode(P.MsgType.STATE, body, seq=self.seq, ack=ack, n_dof=1, t_echo_ns=msg.t_send_ns,
+                        **self.wire)
+
     def state_reply(self, msg, t=None):
         body = P.State(self.t if t is None else t, 0, (self.q,), (0.0,), (0.0,))
         return self._encode(msg, P.MsgType.STATE, body, n_dof=1)

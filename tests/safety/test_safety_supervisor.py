@@ -12,7 +12,7 @@ from safety_helpers import Scripted, Spy, bounded
 
 from dynid_env.backends.fake_backend import FakeBackend
 from dynid_env.backends.pybullet_backend import PyBulletBackend
-from dynid_env.errors import (BackendError, BackendTimeoutError, InputError, ProtocolError, SafetyStop,
+from dynid_env.errors import (StopReason, BackendError, BackendTimeoutError, InputError, ProtocolError, SafetyStop,
                               UnknownOptionError, UnsafeCommandError)
 from dynid_env.model.robots import load_robot
 from dynid_env.experiment.safety import STOP_REASONS, SafetySupervisor
@@ -139,9 +139,11 @@ def test_velocity_is_differenced_when_the_backend_gives_none():
 @pytest.mark.parametrize("error, reason", [
     (BackendTimeoutError("no reply to COMMAND seq 7 within 0.1 s"), "timeout"),
     (ProtocolError("malformed datagram: bad CRC"), "protocol_error"),
-    (ProtocolError("stale state from x: time went from 1.0 to 0.9 (seq 4)"), "out_of_order"),
-    (BackendError("the controller at x refused COMMAND (nothing listens there: not started, or it died)"),
-     "connection_lost"),
+    # the raiser names the cause (reason=); the supervisor never reads the text
+    (ProtocolError("stale state from x: time went from 1.0 to 0.9 (seq 4)", reason=StopReason.OUT_OF_ORDER),
+     "out_of_order"),
+    (BackendError("the controller at x refused COMMAND (nothing listens there: not started, or it died)",
+                  reason=StopReason.CONNECTION_LOST), "connection_lost"),
     (BackendError("simulator exploded"), "backend_error"),
 ])
 def test_backend_errors_stop_without_commanding_it_again(error, reason):

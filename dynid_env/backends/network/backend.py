@@ -8,7 +8,9 @@ up to ``retries`` times within that deadline (the controller answers a
 re-sent request from its cache and never executes it twice).
 
 What it raises (all :class:`~dynid_env.errors.BackendError`, so a supervisor
-can stop safely and report the cause):
+can stop safely and report the cause; each carries its
+:class:`~dynid_env.errors.StopReason` in ``reason``, set here where it is
+raised, which the supervisor reports -- it never reads the message):
 
 * :class:`~dynid_env.errors.BackendTimeoutError` -- no reply within ``timeout``
   (packet loss beyond the retries, a dead or stalled controller);
@@ -38,7 +40,7 @@ import numpy as np
 
 from dynid_env.plugins.backend import Backend, BackendState, Status
 
-from dynid_env.errors import BackendError, BackendTimeoutError, InputError, ProtocolError, ShapeError
+from dynid_env.errors import BackendError, BackendTimeoutError, InputError, ProtocolError, ShapeError, StopReason
 from dynid_env.input_checks import reject_unknown
 from dynid_env.backends.network import protocol as P
 
@@ -254,7 +256,7 @@ class NetworkBackend(Backend):
             state = self._state_of(reply)
             if not state.t > self._t_last:
                 raise ProtocolError(f"stale state from {self._where}: time went from {self._t_last} to "
-                                    f"{state.t} (seq {reply.seq})")
+                                    f"{state.t} (seq {reply.seq})", reason=StopReason.OUT_OF_ORDER)
         except BackendError:
             self._t_offset = None  # a failed link needs an explicit reset
             raise
@@ -322,7 +324,8 @@ class NetworkBackend(Backend):
                 continue
             except ConnectionRefusedError as exc:
                 raise BackendError(f"the controller at {self._where} refused {msg_type.name} seq {seq} "
-                                   f"(nothing listens there: not started, or it died)") from exc
+                                   f"(nothing listens there: not started, or it died)",
+                                   reason=StopReason.CONNECTION_LOST) from exc
             except OSError as exc:
                 raise BackendError(f"network error talking to {self._where}: {exc}") from exc
             self.stats["received"] += 1
@@ -339,7 +342,8 @@ class NetworkBackend(Backend):
                 self._last_rx_seq = reply.seq
                 if self.on_stale == "raise":
                     raise ProtocolError(f"out-of-order reply from {self._where}: {reply.type.name} seq "
-                                        f"{reply.seq} answers request {reply.ack}, expected {seq}")
+                                        f"{reply.seq} answers request {reply.ack}, expected {seq}",
+                                        reason=StopReason.OUT_OF_ORDER)
                 continue
             self._last_rx_seq = reply.seq
             if reply.type is P.MsgType.ERROR:
@@ -359,7 +363,8 @@ class NetworkBackend(Backend):
             self._sock.send(data)
         except ConnectionRefusedError as exc:
             raise BackendError(f"the controller at {self._where} refused the connection "
-                               f"(nothing listens there: not started, or it died)") from exc
+                               f"(nothing listens there: not started, or it died)",
+                               reason=StopReason.CONNECTION_LOST) from exc
         except OSError as exc:
             raise BackendError(f"cannot send to the controller at {self._where}: {exc}") from exc
         self.stats["sent"] += 1
