@@ -15,14 +15,19 @@ Python, so this file runs anywhere::
 
 Only ``dynid_env.backends.network.protocol`` is imported from dynid-env; it needs only
 the standard library, so you can copy that one file to the controller PC.
-Safety in this shim: drives start disabled; a watchdog disables them when
-the client falls silent; a malformed datagram or a non-finite command
+Safety in this shim: drives start disabled; only the session opened by the
+client's HELLO counts (random session id, sequence window, optional
+HMAC-SHA256 key -- required beyond loopback); garbage, foreign, forged and
+replayed datagrams are dropped and counted, never acted on; a watchdog fed
+only by accepted messages disables the drives when the client falls silent,
+and after it only a new HELLO and RESET re-arm them; a non-finite command
 disables them; torques are clipped to the effort limits.
 """
 
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import math
 import socket
 import time
@@ -69,27 +74,33 @@ class RobotIO:
 
 
 class Shim:
-    """Serves one client at a time on UDP; see docs/real-robot.md for the rules it follows."""
+    """Serves one client at a time on UDP; see docs/real-robot.md for the rules it follows.
 
-    def __init__(self, robot: RobotIO, host: str = "127.0.0.1", port: int = 5555, watchdog_s: float = 0.5):
+    Admission (session, sequence window, authentication) is ``P.ControllerGate``, the same
+    code the loopback RobotServer runs: garbage, foreign, forged, replayed and out-of-window
+    datagrams are dropped and counted in ``gate.stats``, never acted on, and do not feed the
+    watchdog.  ``key`` (>= 16 bytes) turns on HMAC-SHA256; it is required beyond loopback.
+    """
+
+    def __init__(self, robot: RobotIO, host: str = "127.0.0.1", port: int = 5555, watchdog_s: float = 0.5,
+                 key: bytes | None = None):
+        if key is None and not ipaddress.ip_address(socket.gethostbyname(host)).is_loopback:
+            raise ValueError(f"listening on {host} beyond loopback needs a shared key (--key-file or --key-env): "
+                             "anyone reaching the port could drive the arm")
         self.robot, self.watchdog_s = robot, watchdog_s
+        self.gate = P.ControllerGate(key=key, session_timeout=10 * watchdog_s)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
         self.sock.settimeout(0.05)
         self.address = self.sock.getsockname()
-        self.peer, self.peer_seq, self.seq, self.cache = None, 0, 0, {}
-        self.enabled, self.was_reset, self.last_rx = False, False, time.monotonic()
+        self.enabled = False
+        self.armed = False     # RESET in this session since the last DISABLE
+        self.tripped = False   # the watchdog fired: only a new HELLO + RESET re-arm
         self.saturated = False
         self.running = True
 
     def reply(self, request, msg_type, body=None, n_dof=0):
-        self.seq += 1
-        data = P.encode(msg_type, body, seq=self.seq, ack=request.seq if request else 0,
-                        n_dof=n_dof, t_echo_ns=request.t_send_ns if request else 0)
-        if request is not None:
-            self.cache[request.seq] = data
-            self.cache.pop(request.seq - 64, None)  # keep the last 64 replies for re-sent requests
-        return data
+        return self.gate.reply(request, msg_type, body, n_dof=n_dof)
 
     def error(self, request, code, text):
         return self.reply(request, P.MsgType.ERROR, P.Error(code, text))
@@ -100,33 +111,37 @@ class Shim:
         return self.reply(request, P.MsgType.STATE, P.State(t, status, q, dq, tau), n_dof=self.robot.n_dof)
 
     def disable(self):
-        self.enabled = False
+        self.enabled = self.armed = False
         self.robot.disable_drives()
 
     def handle(self, msg):
         n = self.robot.n_dof
-        if msg.type is P.MsgType.HELLO:
+        if msg.type is P.MsgType.HELLO:  # a new session: drives off, RESET needed
+            self.disable()
+            self.tripped = False
             return self.reply(msg, P.MsgType.HELLO_ACK, P.HelloAck(
                 self.robot.control_dt, self.watchdog_s, self.robot.name, self.robot.effort), n_dof=n)
         if msg.type in (P.MsgType.HEARTBEAT, P.MsgType.BYE):
             if msg.type is P.MsgType.BYE:
                 self.disable()
             return self.reply(msg, msg.type)
+        if msg.type is P.MsgType.DISABLE:
+            self.disable()
+            return self.state(msg)
+        if self.tripped:
+            return self.error(msg, P.ErrorCode.WATCHDOG, "the watchdog disabled the drives; HELLO and RESET again")
         if msg.type is P.MsgType.RESET:
             if msg.n_dof != n:
                 return self.error(msg, P.ErrorCode.BAD_COMMAND, f"RESET for {msg.n_dof} joints, arm has {n}")
             self.disable()
             self.saturated = False
             self.robot.move_to(msg.body.q0, msg.body.dq0)
-            self.was_reset = True
+            self.armed = True
             return self.state(msg)
-        if not self.was_reset:
-            return self.error(msg, P.ErrorCode.NOT_RESET, "RESET first")
         if msg.type is P.MsgType.ENABLE:
+            if not self.armed:
+                return self.error(msg, P.ErrorCode.NOT_RESET, "RESET first")
             self.enabled = True
-            return self.state(msg)
-        if msg.type is P.MsgType.DISABLE:
-            self.disable()
             return self.state(msg)
         if msg.type is P.MsgType.COMMAND:
             if not self.enabled:
@@ -150,31 +165,18 @@ class Shim:
         except TimeoutError:
             data = None
         if data is not None:
-            try:
-                msg = P.decode(data)
-            except P.ProtocolError as exc:
-                if self.enabled:
-                    self.disable()
-                self.sock.sendto(self.error(None, P.ErrorCode.MALFORMED, str(exc)), addr)
-                return
-            if msg.type is P.MsgType.HELLO and addr != self.peer:
-                if self.peer is not None and time.monotonic() - self.last_rx < self.watchdog_s:
-                    self.sock.sendto(self.error(msg, P.ErrorCode.BUSY, "in use"), addr)
-                    return
-                self.peer, self.peer_seq, self.cache = addr, 0, {}
-            if addr != self.peer:
-                self.sock.sendto(self.error(msg, P.ErrorCode.BUSY, "send HELLO first"), addr)
-                return
-            self.last_rx = time.monotonic()
-            if msg.seq <= self.peer_seq:  # a re-sent request: answer again, never execute twice
-                if msg.seq in self.cache:
-                    self.sock.sendto(self.cache[msg.seq], addr)
-                return
-            self.peer_seq = msg.seq
-            self.sock.sendto(self.handle(msg), addr)
-            if msg.type is P.MsgType.BYE:
-                self.peer = None
-        if self.enabled and time.monotonic() - self.last_rx > self.watchdog_s:
+            admission = self.gate.admit(data, addr)
+            if admission.verdict is P.Verdict.EXECUTE:
+                self.sock.sendto(self.handle(admission.message), addr)
+                if admission.message.type is P.MsgType.BYE:
+                    self.gate.end()
+            elif admission.verdict is not P.Verdict.DROP:  # a cached reply, BUSY or VERSION
+                self.sock.sendto(admission.reply, addr)
+        now = time.monotonic()
+        if self.enabled and now - self.gate.last_accepted > self.watchdog_s:
+            self.disable()
+            self.tripped = True
+        if self.gate.expire(now):
             self.disable()
 
     def serve_forever(self) -> None:
@@ -187,8 +189,11 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=5555)
+    parser.add_argument("--key-file", help="file holding the shared HMAC key (required beyond loopback)")
+    parser.add_argument("--key-env", metavar="VAR", help="environment variable holding the shared HMAC key")
     args = parser.parse_args(argv)
-    Shim(RobotIO(), args.host, args.port).serve_forever()
+    key = P.load_key(key_file=args.key_file, env=args.key_env)  # never a key on the command line itself
+    Shim(RobotIO(), args.host, args.port, key=key).serve_forever()
 
 
 if __name__ == "__main__":

@@ -21,6 +21,9 @@ def server():
         yield srv
 
 
+SESSION = 0x5E55_1011  # the fake controllers' session id (a real one draws it at random)
+
+
 class FakeController:
     """A hand-driven controller: answers HELLO like a 1-joint arm, then calls ``script``.
 
@@ -61,7 +64,7 @@ class FakeController:
                     n = 0
                 self.send(P.encode(msg_type, body, seq=self.seq if seq is None else seq,
                                    ack=msg.seq if ack is None else ack, n_dof=n,
-                                   t_echo_ns=msg.t_send_ns), addr)
+                                   t_echo_ns=msg.t_send_ns, session=SESSION), addr)
 
             if msg.type is P.MsgType.HELLO:
                 reply(P.MsgType.HELLO_ACK, P.HelloAck(self.control_dt, 1.0, "fake", (10.0,) * self.n_dof))

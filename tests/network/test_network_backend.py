@@ -137,14 +137,20 @@ def test_corrupted_reply_is_a_protocol_error(server):
         net.close()
 
 
-def test_corrupted_command_is_refused_and_disables_the_drives(server):
+def test_corrupted_command_is_dropped_and_counted_never_acted_on(server):
+    # protocol v2: garbage is dropped (it could come from anyone); the client times out and the
+    # controller's watchdog -- fed only by accepted messages -- or the client's DISABLE stops the arm
     with LossyLink(server.address, seed=0) as link:
-        net = NetworkBackend(address=link.address)
+        net = NetworkBackend(address=link.address, timeout=0.3)
         net.reset(Q0)
         link.directions, link.corrupt = "up", 1.0
-        with pytest.raises(BackendError, match="MALFORMED: CRC mismatch"):
+        with pytest.raises(BackendTimeoutError, match="no reply to COMMAND"):
             net.step(torques(0))
-        assert "malformed" in server.disabled_reason
+        assert server.stats["garbage"] >= 3 and server.stats["commands"] == 0
+        link.corrupt = 0.0
+        net.reset(Q0)  # a new HELLO + RESET re-arms
+        net.step(torques(0))
+        assert server.stats["commands"] == 1
         net.close()
 
 
@@ -237,14 +243,17 @@ def test_duplicate_request_is_answered_from_the_cache(server):
     sock.settimeout(1.0)
     sock.connect(server.address)
     try:
+        session = {"id": 0}
+
         def ask(msg_type, body=None, seq=1, n=0):
-            sock.send(P.encode(msg_type, body, seq=seq, n_dof=n))
+            sock.send(P.encode(msg_type, body, seq=seq, n_dof=n, session=session["id"]))
             return P.decode(sock.recv(4096))
 
-        ask(P.MsgType.HELLO)
+        session["id"] = ask(P.MsgType.HELLO).session
         ask(P.MsgType.RESET, P.Reset(tuple(Q0), (0.0, 0.0)), seq=2, n=2)
         ask(P.MsgType.ENABLE, seq=3)
-        cmd = P.encode(P.MsgType.COMMAND, P.Command(P.CommandMode.TORQUE, tau=(1.0, 0.0)), seq=4, n_dof=2)
+        cmd = P.encode(P.MsgType.COMMAND, P.Command(P.CommandMode.TORQUE, tau=(1.0, 0.0)), seq=4, n_dof=2,
+                       session=session["id"])
         sock.send(cmd)
         first = sock.recv(4096)
         sock.send(cmd)

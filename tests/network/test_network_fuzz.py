@@ -32,7 +32,7 @@ class Still(Backend):
 
 
 def framed(payload: bytes, msg_type: int, n: int, flags: int, seq: int) -> bytes:
-    data = P.HEADER.pack(P.MAGIC, P.VERSION, msg_type, n, flags, seq, 0, 0, 0, len(payload)) + payload
+    data = P.HEADER.pack(P.MAGIC, P.VERSION, msg_type, n, flags, 0, seq, 0, 0, 0, len(payload)) + payload
     return data + zlib.crc32(data).to_bytes(4, "little")
 
 
@@ -48,6 +48,7 @@ def test_server_survives_garbage_and_keeps_serving():
         raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         raw.settimeout(0.2)
         raw.connect(server.address)
+        owned = {"session": 0}  # a garbage HELLO may open a session: remember it to release it
 
         @given(st.lists(garbage, min_size=1, max_size=5))
         @settings(max_examples=80, deadline=None)
@@ -58,12 +59,15 @@ def test_server_survives_garbage_and_keeps_serving():
                     reply = P.decode(raw.recv(4096))  # whatever comes back is a valid message
                 except TimeoutError:
                     continue
+                if reply.type is P.MsgType.HELLO_ACK:
+                    owned["session"] = reply.session
                 assert reply.type in (P.MsgType.ERROR, P.MsgType.STATE, P.MsgType.HELLO_ACK,
                                       P.MsgType.HEARTBEAT, P.MsgType.BYE)
 
         try:
             blast()
-            raw.send(P.encode(P.MsgType.BYE, seq=10_000))  # release the controller if garbage owned it
+            # release the controller if garbage owned it (garbage seqs are <= 50: 60 is inside the window)
+            raw.send(P.encode(P.MsgType.BYE, seq=60, session=owned["session"]))
             try:
                 raw.recv(4096)
             except TimeoutError:

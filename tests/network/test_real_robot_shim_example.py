@@ -6,12 +6,10 @@ import math
 import runpy
 import socket
 import threading
-import time
 from pathlib import Path
 
 import pytest
 
-from dynid_env.errors import BackendError
 from dynid_env.backends.network import protocol as P
 from dynid_env.backends.network.backend import NetworkBackend
 from dynid_env.plugins.backend import Status
@@ -55,15 +53,18 @@ def test_shim_clips_and_flags_saturation(shim):
         assert state.status & Status.TORQUE_SATURATED and state.tau_measured[0] == 5.0
 
 
-def test_shim_refuses_garbage_and_disables(shim):
+def test_shim_drops_garbage_and_keeps_serving(shim):
+    # protocol v2: garbage could come from anyone, so it is counted and dropped, never acted on
+    # (it used to disable the drives: one datagram from any host stopped the experiment)
     with NetworkBackend(address=shim.address) as net:
         net.reset([0.0])
         raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        raw.settimeout(1.0)
-        raw.sendto(b"not a dynid datagram at all, no", shim.address)
-        reply = P.decode(raw.recvfrom(4096)[0])
-        raw.close()
-        assert reply.type is P.MsgType.ERROR and reply.body.code == P.ErrorCode.MALFORMED
-        time.sleep(0.1)
-        with pytest.raises(BackendError, match="NOT_ENABLED"):
-            net.step([0.0])
+        try:
+            raw.settimeout(0.1)
+            raw.sendto(b"not a dynid datagram at all, no", shim.address)
+            with pytest.raises(TimeoutError):
+                raw.recvfrom(4096)
+        finally:
+            raw.close()
+        assert shim.gate.stats["garbage"] == 1
+        assert net.step([0.0]).status & Status.DISABLED == 0

@@ -18,15 +18,43 @@ finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 def test_header_layout_is_the_documented_one():
     data = P.encode(P.MsgType.COMMAND, P.Command(P.CommandMode.TORQUE, tau=(1.5, -2.0)),
-                    seq=7, ack=6, n_dof=2, t_send_ns=123456789, t_echo_ns=42)
+                    seq=7, ack=6, n_dof=2, t_send_ns=123456789, t_echo_ns=42, session=0x0102030405060708)
     # Built by hand from the table in docs/real-robot.md, independently of HEADER.
     payload = bytes([0, 0, 0, 0]) + struct.pack("<d", 1.5) + struct.pack("<d", -2.0)
-    head = (b"DYID" + bytes([1, 6, 2, 0]) + (7).to_bytes(4, "little") + (6).to_bytes(4, "little")
+    head = (b"DYID" + bytes([2, 6, 2, 0]) + bytes([8, 7, 6, 5, 4, 3, 2, 1]) + (7).to_bytes(4, "little")
+            + (6).to_bytes(4, "little")
             + (123456789).to_bytes(8, "little", signed=True) + (42).to_bytes(8, "little", signed=True)
             + len(payload).to_bytes(2, "little"))
-    assert len(head) == P.HEADER_SIZE == 34
+    assert len(head) == P.HEADER_SIZE == 42
     body = head + payload
     assert data == body + zlib.crc32(body).to_bytes(4, "little")
+
+
+def test_authenticated_layout_is_the_documented_one():
+    import hashlib
+    import hmac
+
+    key = b"k" * 32
+    data = P.encode(P.MsgType.HEARTBEAT, seq=3, session=9, t_send_ns=1, key=key)
+    head = (b"DYID" + bytes([2, 8, 0, 4]) + (9).to_bytes(8, "little") + (3).to_bytes(4, "little") + bytes(4)
+            + (1).to_bytes(8, "little") + bytes(8) + bytes(2))
+    tag = hmac.new(key, head, hashlib.sha256).digest()[:16]
+    assert data == head + tag + zlib.crc32(head + tag).to_bytes(4, "little")
+    msg = P.decode(data, key=key)
+    assert msg.authenticated and msg.session == 9
+    with pytest.raises(P.AuthenticationFailure, match="bad authentication tag"):
+        P.decode(data, key=b"x" * 32)
+    with pytest.raises(P.AuthenticationFailure, match="has no key"):
+        P.decode(data)
+    with pytest.raises(P.AuthenticationFailure, match="unauthenticated"):
+        P.decode(P.encode(P.MsgType.HEARTBEAT, seq=3), key=key)
+
+
+def test_a_version_1_peer_gets_a_clear_error():
+    old = (b"DYID" + bytes([1, 1, 0, 0]) + (1).to_bytes(4, "little") + bytes(4 + 8 + 8 + 2))
+    old += zlib.crc32(old).to_bytes(4, "little")
+    with pytest.raises(P.VersionMismatch, match="unsupported protocol version 1; this side speaks version 2"):
+        P.decode(old)
 
 
 def test_state_payload_layout():
@@ -92,14 +120,14 @@ def _recrc(data: bytes) -> bytes:
 @pytest.mark.parametrize(("mutate", "match"), [
     (lambda d: d[:10], "shorter than"),
     (lambda d: _recrc(b"XXXX" + d[4:]), "bad magic"),
-    (lambda d: _recrc(d[:4] + bytes([2]) + d[5:]), "unsupported protocol version 2"),
+    (lambda d: _recrc(d[:4] + bytes([1]) + d[5:]), "unsupported protocol version 1"),
     (lambda d: d[:-1], "payload bytes"),
     (lambda d: d[:-4] + bytes(4), "CRC mismatch"),
     (lambda d: _recrc(d[:5] + bytes([77]) + d[6:]), "unknown message type 77"),
     (lambda d: _recrc(d[:7] + bytes([0x80]) + d[8:]), "unknown flag bits"),
     (lambda d: _recrc(d[:6] + bytes([3]) + d[7:]), "needs a 88-byte payload"),
     (lambda d: _recrc(d[:6] + bytes([200]) + d[7:]), "exceeds the maximum"),
-    (lambda d: _recrc(d[:8] + bytes(4) + d[12:]), "seq 0"),
+    (lambda d: _recrc(d[:16] + bytes(4) + d[20:]), "seq 0"),
 ])
 def test_each_malformation_is_named(mutate, match):
     with pytest.raises(ProtocolError, match=match):
@@ -128,7 +156,7 @@ def test_fuzz_random_bytes_never_crash_the_decoder(blob):
 @settings(max_examples=300, deadline=None)
 def test_fuzz_well_framed_garbage_payloads(payload, msg_type, n):
     # Valid magic, version and CRC around arbitrary payloads: exercises the per-type checks.
-    head = P.HEADER.pack(P.MAGIC, P.VERSION, msg_type, n, 0, 1, 0, 0, 0, len(payload))
+    head = P.HEADER.pack(P.MAGIC, P.VERSION, msg_type, n, 0, 0, 1, 0, 0, 0, len(payload))
     data = head + payload
     data += zlib.crc32(data).to_bytes(4, "little")
     try:

@@ -142,10 +142,11 @@ class ScriptedController:
 
     def _encode(self, msg, msg_type, body=None, n_dof=0):
         self.seq += 1
-        return P.encode(msg_type, body, seq=self.seq, ack=msg.seq, n_dof=n_dof, t_echo_ns=msg.t_send_ns)
+        return P.encode(msg_type, body, seq=self.seq, ack=msg.seq, n_dof=n_dof, t_echo_ns=msg.t_send_ns,
+                        **self.wire)
 
-    #: extra keyword arguments of P.encode for this controller's datagrams (session, key)
-    wire: dict = {}
+    #: extra keyword arguments of P.encode for this controller's datagrams (its session id)
+    wire: dict = {"session": 0x5E55_1011}
     #: NetworkBackend options a client needs to talk to it
     client_options: dict = {}
 

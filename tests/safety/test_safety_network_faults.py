@@ -167,7 +167,7 @@ def test_reply_to_an_older_request_is_out_of_order_when_asked_to_raise():
         if k == 4:  # a STATE acknowledging the previous request arrives instead of the current one
             ctrl.seq += 1
             return [P.encode(P.MsgType.STATE, P.State(ctrl.t, 0, (0.0,), (0.0,), (0.0,)), seq=ctrl.seq,
-                             ack=msg.seq - 1, n_dof=1, t_echo_ns=msg.t_send_ns)]
+                             ack=msg.seq - 1, n_dof=1, t_echo_ns=msg.t_send_ns, **ctrl.wire)]
         return [reply]
 
     with ScriptedController(reordered) as ctrl:
@@ -183,7 +183,7 @@ def _framed(payload: bytes, msg_type: int, n: int) -> bytes:
     """A valid header and CRC around ``payload``: gets past the first checks of the decoder."""
     import zlib
 
-    data = P.HEADER.pack(P.MAGIC, P.VERSION, msg_type, n, 0, 10_000, 0, 0, 0, len(payload)) + payload
+    data = P.HEADER.pack(P.MAGIC, P.VERSION, msg_type, n, 0, 0x5E55_1011, 10_000, 0, 0, 0, len(payload)) + payload
     return data + zlib.crc32(data).to_bytes(4, "little")
 
 

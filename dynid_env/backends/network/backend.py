@@ -21,6 +21,16 @@ raised, which the supervisor reports -- it never reads the message):
   (ERROR message: watchdog, drives disabled, bad command) or refused the
   connection (nothing listening).
 
+Sessions and authentication (protocol version 2): the HELLO handshake gets a
+random session id from the controller; replies of another session, with a
+seq outside the window, or (with ``key``) without a valid HMAC-SHA256 tag are
+dropped and counted in :attr:`stats` (``foreign``, ``out_of_window``,
+``unauthenticated``), never taken for the controller's answer.  After a
+failed exchange (timeout, refusal, the controller's watchdog) the next
+:meth:`~NetworkBackend.reset` opens a new session with a new HELLO before its
+RESET, as the controller requires.  A STATE with status bits this side does
+not know is a :class:`~dynid_env.errors.ProtocolError`.
+
 Duplicated replies (same seq twice) are dropped silently; replies to older
 requests (delayed or reordered) are dropped and counted in :attr:`stats`.
 A reply slower than ``stale_after`` seconds is returned with
@@ -43,6 +53,10 @@ from dynid_env.plugins.backend import Backend, BackendState, Status
 from dynid_env.errors import BackendError, BackendTimeoutError, InputError, ProtocolError, ShapeError, StopReason
 from dynid_env.input_checks import reject_unknown
 from dynid_env.backends.network import protocol as P
+
+__all__ = ["NetworkBackend", "parse_address"]
+
+_KNOWN_STATUS = int(sum(int(flag) for flag in Status))
 
 
 def parse_address(address) -> tuple[str, int]:
@@ -83,6 +97,11 @@ class NetworkBackend(Backend):
         Round-trip time (s) above which a state is flagged ``Status.STALE`` (default 0.05).
     on_stale : {"discard", "raise"}
         What to do with a reply to an older request (delayed or reordered).
+    key, key_file, key_env : bytes, path, str, optional
+        The controller's shared key (at least 16 bytes) for HMAC-SHA256
+        authentication, given as bytes, as a file holding it, or as the name
+        of an environment variable holding it (at most one).  Never put a key
+        on a command line.
 
     Raises
     ------
@@ -93,7 +112,7 @@ class NetworkBackend(Backend):
     name = "network"
 
     _OPTIONS = ("address", "model", "timeout", "retries", "connect_timeout", "reset_timeout",
-                "stale_after", "on_stale")
+                "stale_after", "on_stale", "key", "key_file", "key_env")
 
     def __init__(self, **options) -> None:
         reject_unknown(options, "NetworkBackend", self._OPTIONS)
@@ -114,8 +133,16 @@ class NetworkBackend(Backend):
             raise InputError(f"retries must be >= 0, got {self.retries}")
         if self.on_stale not in ("discard", "raise"):
             raise InputError(f"on_stale must be 'discard' or 'raise', got {self.on_stale!r}")
-        self.stats = {"sent": 0, "received": 0, "resent": 0, "duplicates": 0, "stale": 0,
+        try:
+            self._key = P.load_key(options.get("key"), options.get("key_file"), env=options.get("key_env"))
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
+        self.stats = {"sent": 0, "received": 0, "resent": 0, "duplicates": 0, "stale": 0, "foreign": 0,
+                      "unauthenticated": 0, "out_of_window": 0, "sessions": 0,
                       "rtt_last": math.nan, "rtt_max": 0.0}
+        self._session = 0
+        self._needs_hello = True
+        self._n = 0
         self._seq = 0
         self._last_rx_seq = 0
         self._t_offset = None  # controller time at the last reset; None = not reset
@@ -131,15 +158,12 @@ class NetworkBackend(Backend):
             raise BackendError(f"cannot reach controller at {self._where}: {exc}") from exc
         self._sock = sock
         try:
-            reply = self._request(P.MsgType.HELLO, expect=P.MsgType.HELLO_ACK, timeout=self.connect_timeout)
+            reply = self._handshake()
         except BackendError:
             self.close()
             raise
         hello: P.HelloAck = reply.body
         self._n = reply.n_dof
-        if self._n < 1:
-            self.close()
-            raise ProtocolError(f"controller at {self._where} reports n_dof={self._n}")
         model = options.get("model")
         if model is not None and model.n_dof != self._n:
             self.close()
@@ -169,13 +193,40 @@ class NetworkBackend(Backend):
         """Torque limits (N*m) the controller reported, shape (n_dof,)."""
         return self._effort.copy()
 
+    def _handshake(self) -> P.Message:
+        """HELLO: open a new session (its id comes in the HELLO_ACK header)."""
+        self._session = 0
+        try:
+            reply = self._request(P.MsgType.HELLO, expect=P.MsgType.HELLO_ACK, timeout=self.connect_timeout)
+        except BackendTimeoutError as exc:
+            raise BackendTimeoutError(f"{exc} (a controller configured with another key, or none, drops every "
+                                      f"datagram of this one: check key=/key_file=)") from exc
+        if reply.session == 0:
+            raise ProtocolError(f"controller at {self._where} answered HELLO without a session id")
+        if self._n and reply.n_dof != self._n:
+            raise ProtocolError(f"controller at {self._where} now reports n_dof={reply.n_dof}, was {self._n}")
+        if reply.n_dof < 1:
+            raise ProtocolError(f"controller at {self._where} reports n_dof={reply.n_dof}")
+        self._session = reply.session
+        self._last_rx_seq = reply.seq
+        self._needs_hello = False
+        self.stats["sessions"] += 1
+        return reply
+
     def reset(self, q0, dq0=None, *, seed=None) -> BackendState:
-        """RESET the arm to ``(q0, dq0)`` (the controller may move there), then ENABLE the drives."""
+        """RESET the arm to ``(q0, dq0)`` (the controller may move there), then ENABLE the drives.
+
+        Every reset but the first after the constructor's handshake opens a new session with a
+        new HELLO first: the controller re-arms its drives after a watchdog trip or a lost
+        session only after a new HELLO and RESET, and a fresh session costs one round trip.
+        """
         q0 = self._vector(q0, "q0")
         dq0 = np.zeros(self._n) if dq0 is None else self._vector(dq0, "dq0")
         if seed is not None and not -2**63 <= int(seed) < 2**63:
             raise InputError(f"seed must fit in 64 bits, got {seed}")
         self._t_offset = None
+        if self._needs_hello:
+            self._handshake()
         body = P.Reset(tuple(q0.tolist()), tuple(dq0.tolist()), None if seed is None else int(seed))
         self._state_of(self._request(P.MsgType.RESET, body, timeout=self.reset_timeout))
         reply = self._request(P.MsgType.ENABLE)
@@ -184,6 +235,7 @@ class NetworkBackend(Backend):
             raise BackendError(f"controller at {self._where} did not enable the drives (status {state.status!r})")
         self._t_offset = state.t
         self._t_last = state.t
+        self._needs_hello = True  # the next reset starts from a new session
         return BackendState(0.0, state.q, state.dq, np.zeros(self._n), state.status & ~Status.DISABLED, None)
 
     def step(self, tau) -> BackendState:
@@ -280,16 +332,23 @@ class NetworkBackend(Backend):
                                     f"(joint {bad[0] + 1} = {vec[bad[0]]}) in STATE seq {reply.seq}")
         if not math.isfinite(s.t):
             raise ProtocolError(f"controller at {self._where} sent non-finite time {s.t} in STATE seq {reply.seq}")
-        try:
-            status = Status(s.status)
-        except ValueError:
-            raise ProtocolError(f"STATE seq {reply.seq} has unknown status bits {s.status:#x}") from None
+        if s.status & ~_KNOWN_STATUS:  # IntFlag would keep unknown bits silently
+            raise ProtocolError(f"STATE seq {reply.seq} from {self._where} has unknown status bits "
+                                f"{s.status & ~_KNOWN_STATUS:#x} (status word {s.status:#x})")
+        status = Status(s.status)
         dq = None if s.dq is None else np.array(s.dq)
         return BackendState(s.t, np.array(s.q), dq, np.array(s.tau_measured), status, None)
 
     def _request(self, msg_type: P.MsgType, body=None, *, expect: P.MsgType = P.MsgType.STATE,
                  timeout: float | None = None) -> P.Message:
         """Send one request and return the reply that acknowledges it (see the module docstring)."""
+        try:
+            return self._exchange(msg_type, body, expect, timeout)
+        except BackendError:
+            self._needs_hello = True  # the controller may have ended or tripped the session
+            raise
+
+    def _exchange(self, msg_type: P.MsgType, body, expect: P.MsgType, timeout: float | None) -> P.Message:
         if self._sock is None:
             raise BackendError(f"the network backend for {self._where} is closed; make a new one")
         timeout = self.timeout if timeout is None else timeout
@@ -297,7 +356,8 @@ class NetworkBackend(Backend):
         seq = self._seq
         n = self._n if msg_type in (P.MsgType.RESET, P.MsgType.COMMAND) else 0
         t_send = time.monotonic_ns()
-        data = P.encode(msg_type, body, seq=seq, n_dof=n, t_send_ns=t_send)
+        data = P.encode(msg_type, body, seq=seq, n_dof=n, t_send_ns=t_send, session=self._session, key=self._key)
+        hello = msg_type is P.MsgType.HELLO
         start = time.monotonic()
         deadline = start + timeout
         interval = timeout / (self.retries + 1)
@@ -330,12 +390,25 @@ class NetworkBackend(Backend):
                 raise BackendError(f"network error talking to {self._where}: {exc}") from exc
             self.stats["received"] += 1
             try:
-                reply = P.decode(raw)
+                reply = P.decode(raw, key=self._key)
+            except P.AuthenticationFailure:
+                self.stats["unauthenticated"] += 1  # forged or keyed differently: not the controller's word
+                continue
             except ProtocolError as exc:
                 raise ProtocolError(f"malformed datagram from the controller at {self._where} while waiting "
                                     f"for the reply to {msg_type.name} seq {seq}: {exc}") from exc
-            if reply.seq <= self._last_rx_seq:
-                self.stats["duplicates"] += 1
+            if not hello:
+                if reply.session != self._session:
+                    self.stats["foreign"] += 1
+                    continue
+                if reply.seq <= self._last_rx_seq:
+                    self.stats["duplicates"] += 1
+                    continue
+                if reply.seq > self._last_rx_seq + P.WINDOW:
+                    self.stats["out_of_window"] += 1
+                    continue
+            elif reply.ack != seq:
+                self.stats["stale"] += 1  # a late answer to an earlier session's request
                 continue
             if reply.ack != seq and not (reply.type is P.MsgType.ERROR and reply.ack == 0):
                 self.stats["stale"] += 1
