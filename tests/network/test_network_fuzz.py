@@ -46,7 +46,7 @@ garbage = st.one_of(
 def test_server_survives_garbage_and_keeps_serving():
     with RobotServer(lambda: Still(), watchdog_s=5.0) as server:
         raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        raw.settimeout(0.2)
+        raw.settimeout(0.01)  # garbage gets no reply (protocol v2): do not wait long for one
         raw.connect(server.address)
         owned = {"session": 0}  # a garbage HELLO may open a session: remember it to release it
 
@@ -66,6 +66,14 @@ def test_server_survives_garbage_and_keeps_serving():
 
         try:
             blast()
+            raw.settimeout(0.3)
+            while True:  # drain late replies: the last HELLO_ACK names the session garbage may hold
+                try:
+                    reply = P.decode(raw.recv(4096))
+                except TimeoutError:
+                    break
+                if reply.type is P.MsgType.HELLO_ACK:
+                    owned["session"] = reply.session
             # release the controller if garbage owned it (garbage seqs are <= 50: 60 is inside the window)
             raw.send(P.encode(P.MsgType.BYE, seq=60, session=owned["session"]))
             try:

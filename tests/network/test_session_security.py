@@ -291,3 +291,46 @@ def test_a_replayed_datagram_has_no_effect():
         assert server.stats["foreign"] == 1 and server.stats["old"] == 1
         other.close()
         sock.close()
+
+
+# -- version 1 peers -------------------------------------------------------------------------------------------
+def _v1_datagram(msg_type: int, seq: int, ack: int = 0) -> bytes:
+    import zlib
+
+    head = b"DYID" + bytes([1, msg_type, 0, 0]) + seq.to_bytes(4, "little") + ack.to_bytes(4, "little") + bytes(18)
+    return head + zlib.crc32(head).to_bytes(4, "little")
+
+
+def test_a_version_1_client_is_told_and_nothing_else_happens():
+    with serve(watchdog_s=2.0) as server:
+        sock = raw_socket(server.address, timeout=1.0)
+        sock.send(_v1_datagram(1, seq=1))  # an old backend's HELLO
+        data = sock.recv(4096)
+        reply = P.decode(data)  # an old backend refuses it as "unsupported protocol version 2"
+        assert data[4] == 2 and reply.type is P.MsgType.ERROR and reply.body.code == P.ErrorCode.VERSION
+        assert "unsupported protocol version 1" in reply.body.text and reply.session == 0
+        assert no_reply(sock)  # one answer, no session, nothing executed
+        assert server.stats["version"] == 1 and server.stats["sessions"] == 0
+        sock.close()
+
+
+def test_a_version_1_controller_gives_a_clear_error():
+    ctrl = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    ctrl.bind(("127.0.0.1", 0))
+    ctrl.settimeout(2.0)
+
+    def answer():
+        try:
+            data, addr = ctrl.recvfrom(4096)
+            ctrl.sendto(_v1_datagram(9, seq=1), addr)  # an old controller's ERROR MALFORMED
+        except OSError:
+            pass
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        with pytest.raises(ProtocolError, match="unsupported protocol version 1; this side speaks version 2"):
+            NetworkBackend(address=ctrl.getsockname(), connect_timeout=2.0)
+    finally:
+        thread.join(3.0)
+        ctrl.close()
