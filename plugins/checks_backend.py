@@ -107,8 +107,11 @@ def _check_contract_attributes(backend, n: int, dt: float) -> None:
                 _fail(backend, f"address must be None or a (host, port) tuple, got {value!r}")
         elif fact == "stats" and not isinstance(value, Mapping):
             _fail(backend, f"stats must be None or a mapping of counters, got {type(value).__name__}")
-    if backend.facts() != {f: getattr(backend, f) for f in FACTS if getattr(backend, f) is not None}:
-        _fail(backend, "facts() must return exactly the FACTS that are not None")
+    offered = {f for f in FACTS if getattr(backend, f) is not None}
+    facts = backend.facts()
+    if not isinstance(facts, dict) or set(facts) != offered:
+        _fail(backend, f"facts() must return a dict of exactly the FACTS that are not None ({sorted(offered)}), "
+                       f"got {sorted(facts) if isinstance(facts, dict) else type(facts).__name__}")
 
 
 def _vector_of(backend, name: str, value, n: int) -> list[float]:

@@ -53,8 +53,7 @@ def _loopback(host: str) -> str:
     """``host`` resolved, if it is a loopback address (else InputError)."""
     addr = _resolve(host)
     if not ipaddress.ip_address(addr).is_loopback:
-        raise InputError(f"binds to loopback only without a key: got {host!r} = {addr}; use 127.0.0.1, or "
-                         "give key= / key_file= (HMAC authentication is required beyond loopback)")
+        raise InputError(f"binds to loopback only, got {host!r} = {addr}; use 127.0.0.1")
     return addr
 
 
@@ -68,10 +67,12 @@ def _resolve(host: str) -> str:
 def _bind_host(host: str, key) -> str:
     """Loopback always; any other address only with a key (refuse to serve the network unauthenticated)."""
     if key is None:
-        try:
-            return _loopback(host)
-        except InputError as exc:
-            raise InputError(f"RobotServer {exc}") from None
+        addr = _resolve(host)
+        if not ipaddress.ip_address(addr).is_loopback:
+            raise InputError(f"RobotServer binds to loopback only without a key: got {host!r} = {addr}; use "
+                             "127.0.0.1, or give key= / key_file= (HMAC authentication is required to listen "
+                             "beyond loopback)")
+        return addr
     return _resolve(host)
 
 
