@@ -1,5 +1,9 @@
 r"""The safety supervisor: a :class:`~dynid_env.plugins.backend.Backend` that guards any other backend.
 
+(Longer than 500 lines because it is one class whose per-step checks, hot path and stop actions
+share its state; the trajectory check and the stop reasons and events are in
+:mod:`~dynid_env.experiment.trajectory_check` and :mod:`~dynid_env.experiment.safety_events`.)
+
 :class:`SafetySupervisor` sits between the environment or the experiment
 runner and the arm (simulated, replayed or real) and is itself a backend, so
 whatever drives a backend can drive it::
@@ -71,8 +75,6 @@ step returns.  Python cannot interrupt a call that never returns, which is
 why every backend must bound its waits.
 """
 
-# Over 500 lines for a reason: one class whose per-step checks, hot path and stop actions share
-# its state; the trajectory check and the stop reasons/events live in their own modules.
 from __future__ import annotations
 
 import math

@@ -1,12 +1,13 @@
 r"""The dynid wire protocol, version 2: one message per UDP datagram, little-endian.
 
+Longer than 500 lines because it also holds :class:`ControllerGate`, the
+controller's admission rules (session, sequence window, authentication), which
+every controller -- the loopback RobotServer and the shim of a real arm --
+must apply identically: one stdlib-only file a shim can copy is the point.
+
 This module is the byte-level specification in code (``docs/real-robot.md``
 is the same in prose).  It imports only the standard library so that a
-controller-side shim can copy it verbatim.  It is over 500 lines because it
-also holds :class:`ControllerGate`, the controller's admission rules (session,
-sequence window, authentication), which every controller -- the loopback
-:class:`~dynid_env.backends.network.server.RobotServer` and the shim of a real
-arm -- must apply identically; one copy of them is the point.
+controller-side shim can copy it verbatim.
 
 Message layout
 --------------
