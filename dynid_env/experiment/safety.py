@@ -255,6 +255,10 @@ class SafetySupervisor(Backend):
         """The torque limits commands are clamped to (N*m), shape (n_dof,)."""
         return self._effort.copy()
 
+    def disable(self):
+        """Disable the wrapped backend's drives (``Backend.disable``; None if it has none)."""
+        return self.backend.disable()
+
     @property
     def stopped(self) -> bool:
         """True from a stop until the next :meth:`reset`."""

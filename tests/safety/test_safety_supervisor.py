@@ -303,3 +303,16 @@ def test_what_reaches_the_backend_is_the_command_clipped_to_the_limits(command):
     np.testing.assert_array_equal(sent, np.clip(command, [-5.0, -2.0], [5.0, 2.0]))
     clipped = not np.array_equal(sent, command)
     assert bool(state.status & Status.TORQUE_SATURATED) == clipped and sup.clamped_steps == int(clipped)
+
+
+def test_the_supervisor_reads_the_contracts_facts_and_disable_through():
+    inner = PyBulletBackend(torque_noise_std=(0.5, 0.05))
+    with SafetySupervisor(inner) as sup:
+        np.testing.assert_array_equal(sup.torque_noise_std, inner.torque_noise_std)
+        assert sup.physics_dt == inner.physics_dt and sup.stats is None and sup.model is inner.model
+        assert set(sup.facts()) == set(inner.facts())
+        with pytest.raises(AttributeError, match="set it there"):
+            sup.torque_noise_std = 0.0
+        assert not hasattr(sup, "step_reference")  # methods are never forwarded (they would bypass it)
+    sup, backend = supervised()
+    assert sup.disable() is None and backend.disabled == 1  # disable() reaches the drives
