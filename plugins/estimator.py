@@ -73,6 +73,26 @@ class IdentificationData:
         Per-sample joint positions, velocities, accelerations and measured torques.
     meta : dict, optional
         Free-form facts for the record (not used by the built-in estimators).
+    standard_map : array_like, shape (n_params, n_standard), optional
+        The linear map ``P`` from the *standard* parameters (10 inertial per link,
+        then friction; see ``docs/concepts.md``) to the columns of ``W``:
+        ``theta = P @ theta_standard`` (base parameters: ``P = [I K]`` up to
+        column order).  ``None``: the columns of ``W`` are the standard parameters.
+    standard_names : sequence of str, optional
+        Names of the standard parameters (default: ``param_names`` when
+        ``standard_map`` is None, else ``s1 .. sK``).
+    link_columns : array_like of int, shape (n_links, 10), optional
+        For each link, the indices into the standard vector of its
+        ``XX XY XZ YY YZ ZZ MX MY MZ M`` (inertia about the link frame origin,
+        first moments ``m c``, mass): what physical-consistency constraints need.
+    link_names : sequence of str, optional
+        One name per row of ``link_columns`` (for messages).
+    nonnegative_columns : array_like of int, optional
+        Indices into the standard vector of parameters that are ``>= 0``
+        (friction ``FV``, ``FC``; rotor inertia ``IA``).
+    prior_theta : array_like, shape (n_standard,), optional
+        A prior standard vector (the URDF's), to stay close to where the data
+        cannot tell.
 
     Notes
     -----
@@ -92,6 +112,13 @@ class IdentificationData:
     ddq: Any = None
     tau_samples: Any = None
     meta: dict = field(default_factory=dict)
+    # Standard-parameter structure (optional, additive): see the class docstring.
+    standard_map: Any = None
+    standard_names: tuple = ()
+    link_columns: Any = None
+    link_names: tuple = ()
+    nonnegative_columns: Any = None
+    prior_theta: Any = None
 
     def __post_init__(self):
         np = _np()
@@ -139,6 +166,7 @@ class IdentificationData:
             _check_finite(x, name)
             m = x.shape[0]
             object.__setattr__(self, name, x)
+        self._check_standard_structure()
         self._make_read_only()
 
     def _make_read_only(self) -> None:
@@ -147,12 +175,54 @@ class IdentificationData:
         raises at once instead of silently changing what the next one sees.  The caller's own
         arrays stay writable."""
         np = _np()
-        for name in ("W", "tau", "Sigma", "t", "q", "dq", "ddq", "tau_samples"):
+        for name in ("W", "tau", "Sigma", "t", "q", "dq", "ddq", "tau_samples", "standard_map", "link_columns",
+                     "nonnegative_columns", "prior_theta"):
             x = getattr(self, name)
             if isinstance(x, np.ndarray) and x.flags.writeable:
                 view = x.view()
                 view.flags.writeable = False
                 object.__setattr__(self, name, view)
+
+    def _check_standard_structure(self):
+        np = _np()
+        n_params = self.W.shape[1]
+        P = self.standard_map
+        if P is not None:
+            P = np.asarray(P, dtype=float)
+            if P.ndim != 2 or P.shape[0] != n_params:
+                raise ShapeError(f"expected standard_map of shape ({n_params}, n_standard), got {P.shape}")
+            _check_finite(P, "standard_map")
+            object.__setattr__(self, "standard_map", P)
+        n_std = n_params if P is None else P.shape[1]
+        names = tuple(self.standard_names)
+        if not names:
+            names = self.param_names if P is None else tuple(f"s{i + 1}" for i in range(n_std))
+        if len(names) != n_std:
+            raise ShapeError(f"expected {n_std} standard_names (one per standard parameter), got {len(names)}")
+        object.__setattr__(self, "standard_names", names)
+        if self.link_columns is not None:
+            L = np.asarray(self.link_columns)
+            if L.ndim != 2 or L.shape[1] != 10 or not np.issubdtype(L.dtype, np.integer):
+                raise ShapeError(f"expected link_columns as integers of shape (n_links, 10), got {L.dtype} {L.shape}")
+            if L.size and (L.min() < 0 or L.max() >= n_std):
+                raise InputError(f"link_columns must index the {n_std} standard parameters, got values in "
+                                 f"[{int(L.min())}, {int(L.max())}]")
+            object.__setattr__(self, "link_columns", L.astype(int))
+            lnames = tuple(self.link_names) or tuple(f"link{i + 1}" for i in range(L.shape[0]))
+            if len(lnames) != L.shape[0]:
+                raise ShapeError(f"expected {L.shape[0]} link_names (one per row of link_columns), got {len(lnames)}")
+            object.__setattr__(self, "link_names", lnames)
+        if self.nonnegative_columns is not None:
+            idx = np.asarray(self.nonnegative_columns, dtype=int).reshape(-1)
+            if idx.size and (idx.min() < 0 or idx.max() >= n_std):
+                raise InputError(f"nonnegative_columns must index the {n_std} standard parameters")
+            object.__setattr__(self, "nonnegative_columns", idx)
+        if self.prior_theta is not None:
+            prior = np.asarray(self.prior_theta, dtype=float)
+            if prior.shape != (n_std,):
+                raise ShapeError(f"expected prior_theta of shape ({n_std},) (the standard parameters), got {prior.shape}")
+            _check_finite(prior, "prior_theta")
+            object.__setattr__(self, "prior_theta", prior)
 
     @staticmethod
     def _check_sigma(Sigma, n_rows):
@@ -219,7 +289,9 @@ class IdentificationData:
         return IdentificationData(
             W=self.W[r], tau=self.tau[r], Sigma=S, param_names=self.param_names, n_dof=self.n_dof, model=self.model,
             t=take(self.t), q=take(self.q), dq=take(self.dq), ddq=take(self.ddq), tau_samples=take(self.tau_samples),
-            meta=dict(self.meta),
+            meta=dict(self.meta), standard_map=self.standard_map, standard_names=self.standard_names,
+            link_columns=self.link_columns, link_names=self.link_names,
+            nonnegative_columns=self.nonnegative_columns, prior_theta=self.prior_theta,
         )
 
 

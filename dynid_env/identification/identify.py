@@ -123,9 +123,12 @@ def build_data(model, processed, sigma2=None) -> IdentificationData:
     # Each recording's regressor gets the low-pass its torque got (parallel filtering).
     Y = np.concatenate([p.filter_like_torque(model.regressor(p.q, p.dq, p.ddq)) for p in items], axis=0)
     m = q.shape[0]
+    # Physical-consistency structure (links, base map, URDF prior) for estimators that use it (issue 13).
+    from dynid_env.model.consistency import standard_structure
+
     return IdentificationData(W=Y.reshape(m * n, -1), tau=tau.reshape(-1), Sigma=expand_sigma(sigma2, m, n),
                               param_names=tuple(model.param_names), n_dof=n, model=model, t=t, q=q, dq=dq,
-                              ddq=ddq, tau_samples=tau)
+                              ddq=ddq, tau_samples=tau, **standard_structure(model))
 
 
 def _num(x):
