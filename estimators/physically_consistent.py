@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import re
 import time
+import warnings
 
 import numpy as np
 
@@ -154,22 +155,25 @@ def _kind(name) -> str:
 
 
 def prior_scale(AP, names=None) -> np.ndarray:
-    """``D``: each standard parameter's data scale, the norm of its column of ``A P``.
+    """``D``: one data scale per *kind* of standard parameter, the median norm of its kind's columns of ``A P``.
 
-    A parameter the data do not see at all (a zero column, e.g. the mass of the first link)
-    takes the median scale of the seen parameters of its kind (inertia, first moment, mass,
-    friction), so the prior holds it as firmly as a typical parameter of that kind; with
-    no such parameter, 1 % of the largest scale.
+    Kinds: inertia (``XX .. ZZ``, ``IA``), first moment (``MX MY MZ``), mass, viscous and
+    Coulomb friction (from ``names``; without names, one kind).  So the prior holds each
+    parameter as firmly as the data see a *typical* parameter of its kind: a barely excited
+    parameter (a joint that hardly moves) is then decided by the prior, a well excited one by
+    the data.  Columns at rounding level do not count; a kind with none gets 1 % of the
+    largest norm.
     """
     d = np.linalg.norm(AP, axis=0)
     top = max(float(d.max()), 1e-300)
-    unseen = d <= 1e-8 * top
-    kinds = [_kind(n) for n in names] if names is not None else ["other"] * d.size
-    out = d.copy()
-    for i in np.flatnonzero(unseen):
-        same = [d[j] for j in range(d.size) if kinds[j] == kinds[i] and not unseen[j]]
-        out[i] = float(np.median(same)) if same else 1e-2 * top
-    return np.maximum(out, 1e-2 * top * 1e-6)
+    seen = d > 1e-8 * top
+    kinds = np.array([_kind(n) for n in names] if names is not None else ["other"] * d.size)
+    out = np.empty_like(d)
+    for kind in set(kinds.tolist()):
+        sel = kinds == kind
+        ok = sel & seen
+        out[sel] = float(np.median(d[ok])) if ok.any() else 1e-2 * top
+    return out
 
 
 def solve_consistent(A, c, *, P=None, link_columns=None, nonnegative=None, prior=None, prior_weight=1e-4,
@@ -226,17 +230,24 @@ def solve_consistent(A, c, *, P=None, link_columns=None, nonnegative=None, prior
     cons, labels = [], []
     for li, cols in enumerate(links):
         # J = G theta_l = G diag(1/d_l) x_l ; constrain its upper triangle to that of a PSD matrix
-        M = (_G / d[cols]).reshape(4, 4, 10)
+        # (scaled by alpha so that the PSD slack S is O(1): the cone is invariant to alpha > 0)
+        J_u = (_G @ th_u[cols]).reshape(4, 4)
+        J_0 = (_G @ (x0[cols] / d[cols])).reshape(4, 4)
+        alpha = 1.0 / max(float(np.abs(J_u).max()), float(np.abs(J_0).max()), margin, 1e-12)
+        M = (alpha * _G / d[cols]).reshape(4, 4, 10)
         S = cp.Variable((4, 4), PSD=True)
         rows = np.array([M[i, j] for i, j in _UPPER])
-        cons.append(rows @ x[cols] - np.array([margin if i == j else 0.0 for i, j in _UPPER])
+        cons.append(rows @ x[cols] - np.array([alpha * margin if i == j else 0.0 for i, j in _UPPER])
                     == cp.hstack([S[i, j] for i, j in _UPPER]))
         labels.append(li)
     if nonneg.size:
         cons.append(x[nonneg] >= 0)
     prob = cp.Problem(cp.Minimize(objective), cons)
     try:
-        prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=max_iter)
+        with warnings.catch_warnings():
+            # an inaccurate solve is reported through status_ ("optimal_inaccurate"), not a warning
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=max_iter)
     except cp.error.SolverError as exc:
         raise ConvergenceError(f"sdp: the conic solver failed: {exc}") from exc
     if prob.status in ("infeasible", "infeasible_inaccurate"):
