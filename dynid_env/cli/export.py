@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ def export_result(result, model, *, out=None, json_path=None, plot_path=None, n_
     from dynid_env.model.base_parameters import random_states
     from dynid_env.model.consistency import check_result, robot_of
     from dynid_env.model.robots import load_robot
+    from dynid_env.model.urdf import LockedJointWarning
     from dynid_env.model.urdf_export import standard_parameters_dict, write_urdf
 
     if list(model.param_names) != list(result.param_names):
@@ -48,7 +50,10 @@ def export_result(result, model, *, out=None, json_path=None, plot_path=None, n_
                          "identify with the model kind 'base' or estimator 'sdp' to get a consistent arm")
     if out:
         done["notes"] = write_urdf(robot, theta, out)
-        back = load_robot(out, tip_link=robot.tip_link)
+        with warnings.catch_warnings():
+            # the built-in's locked joints (franka's fingers) are part of its definition
+            warnings.simplefilter("ignore", LockedJointWarning)
+            back = load_robot(out, tip_link=robot.tip_link)
         q, dq, ddq = random_states(robot, n_check, np.random.default_rng(0))
         ref = robot.regressor(q, dq, ddq) @ theta
         done["reload_relative_error"] = float(np.abs(back.inverse_dynamics(q, dq, ddq) - ref).max()
