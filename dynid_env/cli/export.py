@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env.cli._common import add_output_option, add_robot_options
+
 __all__ = ["register", "run", "export_result", "plot_estimates"]
 
 
@@ -22,15 +24,24 @@ def register(sub) -> None:
                     "write the robot's URDF with the identified <inertial> and <dynamics> elements.",
     )
     p.add_argument("result", help="result JSON written by `dynid identify`")
-    p.add_argument("-o", "--out", metavar="URDF", help="write the URDF here")
-    p.add_argument("--json", metavar="FILE", help="write the standard parameters (per link mass, CoM, inertia) as JSON")
+    add_robot_options(p, default_help="the robot the result names; give it to use another copy of the URDF "
+                                      "(the parameters must match)")
+    add_output_option(p, None, "write the identified URDF here")
+    p.add_argument("--json", action="store_true",
+                   help="print the standard parameters (per link mass, CoM, inertia at the CoM, friction) and the "
+                        "consistency report as JSON instead of text")
     p.add_argument("--plot", metavar="PNG", help="plot each parameter's estimate +- std beside the URDF value")
     p.add_argument("--samples", type=int, default=100, help="random states for the reload check [100]")
     p.set_defaults(func=run)
 
 
-def export_result(result, model, *, out=None, json_path=None, plot_path=None, n_check: int = 100) -> dict:
-    """Consistent standard parameters of ``result`` -> URDF / JSON / plot; returns what was done (a dict)."""
+def export_result(result, model, *, out=None, plot_path=None, n_check: int = 100) -> dict:
+    """Consistent standard parameters of ``result`` -> URDF / plot.
+
+    Returns a dict: ``consistency`` (:class:`~dynid_env.model.consistency.ResultConsistency`),
+    ``standard_parameters`` (JSON-ready, :func:`~dynid_env.model.urdf_export.standard_parameters_dict`),
+    ``notes``, and ``out``/``reload_relative_error``, ``plot`` for what was written.
+    """
     from dynid_env.errors import InputError
     from dynid_env.model.base_parameters import random_states
     from dynid_env.model.consistency import check_result, robot_of
@@ -59,13 +70,9 @@ def export_result(result, model, *, out=None, json_path=None, plot_path=None, n_
         done["reload_relative_error"] = float(np.abs(back.inverse_dynamics(q, dq, ddq) - ref).max()
                                               / max(float(np.abs(ref).max()), 1e-300))
         done["out"] = str(out)
-    if json_path:
-        d = standard_parameters_dict(robot, theta, source_result=result.estimator,
-                                     consistency=checked.report.to_dict(),
-                                     max_mismatch_std=checked.max_mismatch_std)
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(d, indent=2))
-        done["json"] = str(json_path)
+    done["standard_parameters"] = standard_parameters_dict(
+        robot, theta, source_result=result.estimator, consistency=checked.report.to_dict(),
+        max_mismatch_std=checked.max_mismatch_std, notes=list(done["notes"]))
     if plot_path:
         P = np.eye(robot.n_params) if model is robot else None
         exported = theta if P is not None else _model_params(model, robot, theta)
@@ -120,20 +127,24 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.model.consistency import format_consistency_report
 
     if not (args.out or args.json or args.plot):
-        raise InputError("nothing to write: give -o/--out URDF, --json FILE and/or --plot PNG")
+        raise InputError("nothing to write: give -o/--out URDF, --json and/or --plot PNG")
     result = IdentificationResult.load_json(args.result)
     spec = result.model or {}
     if "robot" not in spec:
         raise InputError(f"{args.result} does not say which model it identified (no 'model' entry)")
-    model = resolve_model(spec["robot"], spec.get("kind", "paper"), tip_link=spec.get("tip_link"))
-    done = export_result(result, model, out=args.out, json_path=args.json, plot_path=args.plot, n_check=args.samples)
+    robot = args.robot or spec["robot"]
+    tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
+    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link)
+    done = export_result(result, model, out=args.out, plot_path=args.plot, n_check=args.samples)
+    if args.json:
+        print(json.dumps(done["standard_parameters"], indent=2))
+        return 0
     print(format_consistency_report(done["consistency"]))
     for note in done["notes"]:
         print(f"note: {note}")
     if "out" in done:
         print(f"wrote {done['out']} (reloaded: inverse dynamics match the exported parameters to "
               f"{done['reload_relative_error']:.1e} relative)")
-    for key in ("json", "plot"):
-        if key in done:
-            print(f"wrote {done[key]}")
+    if "plot" in done:
+        print(f"wrote {done['plot']}")
     return 0

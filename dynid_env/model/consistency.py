@@ -55,8 +55,10 @@ def robot_of(model):
     if isinstance(model, Planar2PaperModel):
         from dynid_env.model.robots import load_robot
 
-        spec = getattr(model, "dynid_spec", {}) or {}
-        return load_robot(spec.get("robot", "planar2"), tip_link=spec.get("tip_link"))
+        spec = getattr(model, "spec", None)
+        if spec is not None:
+            return load_robot(spec.robot, tip_link=spec.tip_link)
+        return load_robot(getattr(model, "name", None) or "planar2")
     raise ModelError(f"cannot tell which links the parameters of a {type(model).__name__} belong to; "
                      "give a RobotModel, a BaseParameterModel or the planar2 paper model")
 

@@ -64,7 +64,7 @@ def test_poor_data_stays_consistent_where_wls_is_not(kuka_poor):
     # joint 1 hardly moves: its inertia and friction come from the prior (the URDF, here also the truth)
     assert {"ZZ1R", "FV1"} <= set(sdp.prior_determined_), sdp.prior_determined_
     assert sdp.prior_directions_
-    truth = model.dynid_truth
+    truth = model.theta  # the model's nominal (URDF) base parameters: the truth here
     for name in ("ZZ1R", "FV1"):
         i = model.param_names.index(name)
         assert sdp.data_fraction_[i] < 0.5

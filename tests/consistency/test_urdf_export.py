@@ -64,12 +64,13 @@ def result_file(tmp_path_factory):
 
 def test_dynid_export_writes_urdf_json_and_plot(result_file, tmp_path, capsys):
     model, res = result_file
-    out, js, png = tmp_path / "arm_identified.urdf", tmp_path / "std.json", tmp_path / "params.png"
-    assert main(["export", str(res), "-o", str(out), "--json", str(js), "--plot", str(png)]) == 0
+    out, png = tmp_path / "arm_identified.urdf", tmp_path / "params.png"
+    assert main(["export", str(res), "-o", str(out), "--plot", str(png)]) == 0
     text = capsys.readouterr().out
     assert "every link physically consistent" in text and "reproduced by this consistent arm" in text
     assert png.stat().st_size > 1000
-    doc = json.loads(js.read_text())
+    assert main(["export", str(res), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
     theta = np.array(doc["theta"])
     result = json.loads(res.read_text())
     beta = np.array(result["theta"])
@@ -77,7 +78,7 @@ def test_dynid_export_writes_urdf_json_and_plot(result_file, tmp_path, capsys):
     assert np.all(np.abs(model.from_standard(theta) - beta) <= 0.05 * std)
     back = load_robot(str(out))
     np.testing.assert_allclose(back.theta, theta, rtol=1e-12, atol=1e-14)
-    assert doc["links"][0]["mass"] > 0
+    assert doc["links"][0]["mass"] > 0 and doc["consistency"]["consistent"]
 
 
 def test_dynid_export_needs_an_output(result_file, capsys):
