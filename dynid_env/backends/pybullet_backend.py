@@ -82,7 +82,6 @@ from __future__ import annotations
 import functools
 import math
 import os
-import tempfile
 from operator import le as _le, lt as _lt
 
 import numpy as np
@@ -90,10 +89,11 @@ import numpy as np
 from dynid_env.plugins.backend import Backend, BackendState, Status
 
 from dynid_env.backends.bullet.urdf_loading import load_urdf
+from dynid_env.model.urdf_export import model_urdf
 from dynid_env.errors import BackendError, InputError, ShapeError
 from dynid_env.input_checks import per_joint, reject_unknown
 
-__all__ = ["PyBulletBackend", "model_urdf", "resolve_model"]
+__all__ = ["PyBulletBackend", "resolve_model"]
 
 _VELOCITY_SOURCES = ("simulator", "encoder", "none")
 # Status flags built once: constructing an IntFlag per step costs about a microsecond.
@@ -118,40 +118,6 @@ def resolve_model(model=None, urdf=None, tip_link=None):
     return load_robot("planar2" if urdf is None else urdf, tip_link=tip_link)
 
 
-def model_urdf(model) -> tuple[str, bool]:
-    """The URDF that makes PyBullet simulate ``model.theta``: ``(path, is_temporary)``.
-
-    ``model.urdf_path`` when the model's inertial parameters are its URDF's; otherwise a
-    temporary copy with the changed links' inertials rewritten by
-    :func:`dynid_env.model.urdf_export.write_urdf` (full inertia tensors, so no
-    ``changeDynamics`` approximation).  A changed link that is not physically consistent
-    is refused with a :class:`~dynid_env.errors.ModelError` naming it.
-    """
-    theta = getattr(model, "theta", None)
-    if theta is None or not hasattr(model, "joints") or not hasattr(model, "n_per_joint"):
-        return model.urdf_path, False
-    from dynid_env.errors import ModelError
-    from dynid_env.model.urdf_export import urdf_standard_theta, write_urdf
-
-    ref = urdf_standard_theta(model)
-    k = model.n_per_joint
-    changed = [j for j in range(model.n_dof)
-               if not np.array_equal(np.asarray(theta[k * j:k * j + 10]), ref[k * j:k * j + 10])]
-    if not changed:
-        return model.urdf_path, False
-    fd, path = tempfile.mkstemp(suffix=".urdf", prefix="dynid-model-")
-    os.close(fd)
-    try:
-        write_urdf(model, theta, path, links=changed)
-    except ModelError as exc:
-        os.unlink(path)
-        raise ModelError(f"PyBulletBackend cannot simulate the model's parameters: {exc}") from None
-    except BaseException:
-        os.unlink(path)
-        raise
-    return path, True
-
-
 class PyBulletBackend(Backend):
     """Simulated torque-sensed arm in PyBullet (see the module docstring for the physics and sensors).
 
@@ -160,7 +126,8 @@ class PyBulletBackend(Backend):
     model : RobotModel, optional
         The arm to simulate (its URDF, friction, limits, gear ratio) with its parameters
         ``model.theta``: inertial parameters changed from the URDF's (``with_theta``) are
-        simulated exactly, through a temporary URDF (:func:`model_urdf`); a changed link
+        simulated exactly, through a temporary URDF
+        (:func:`dynid_env.model.urdf_export.model_urdf`); a changed link
         that is not physically consistent is refused, naming the link.  Default:
         ``load_robot(urdf)`` or ``load_robot("planar2")``.
     urdf, tip_link : str, optional
@@ -262,7 +229,7 @@ class PyBulletBackend(Backend):
         if self._resolution is not None:
             self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
 
-        self._urdf_path, temporary = model_urdf(model)
+        self._urdf_path, temporary = model_urdf(model, who="PyBulletBackend")
         try:
             self._client = PrivateBulletClient(p.GUI if self.gui else p.DIRECT)
             self._cid = cid = self._client.client_id

@@ -128,6 +128,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.out or args.json or args.plot):
         raise InputError("nothing to write: give -o/--out URDF, --json and/or --plot PNG")
+    from dynid_env.files import check_writable
+
+    for path, what in ((args.out, "URDF"), (args.plot, "plot")):
+        if path:
+            check_writable(path, what=what)
     result = IdentificationResult.load_json(args.result)
     spec = result.model or {}
     if "robot" not in spec:

@@ -25,14 +25,15 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 
 from dynid_env.errors import InputError, ModelError, UrdfError
+from dynid_env.files import atomic_write
 
-__all__ = ["write_urdf", "urdf_standard_theta", "standard_parameters_dict", "link_mass_properties",
+__all__ = ["write_urdf", "model_urdf", "urdf_standard_theta", "standard_parameters_dict", "link_mass_properties",
            "merged_links"]
 
 _ROUNDING = 1e-9
@@ -191,9 +192,8 @@ def write_urdf(robot, theta, path, *, source=None, links=None) -> list[str]:
             if extra in names and theta[k * j + names.index(extra)] != 0:
                 notes.append(f"{extra}{j + 1} = {theta[k * j + names.index(extra)]:.6g} has no URDF element; not written")
     _absolute_meshes(root, os.path.dirname(os.path.abspath(source)))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tree.write(path, encoding="utf-8", xml_declaration=True)
+    with atomic_write(path, "wb") as fh:
+        tree.write(fh, encoding="utf-8", xml_declaration=True)
     return notes
 
 
@@ -213,3 +213,34 @@ def standard_parameters_dict(robot, theta, **extra) -> dict:
     out.update(extra)
     json.dumps(out)  # fail here, not in the caller, if something is not serialisable
     return out
+
+
+def model_urdf(model, *, who: str = "the simulator") -> tuple[str, bool]:
+    """The URDF that makes a simulator (PyBullet) simulate ``model.theta``: ``(path, is_temporary)``.
+
+    ``model.urdf_path`` when the model's inertial parameters are its URDF's; otherwise a
+    temporary copy with the changed links' inertials rewritten by
+    :func:`dynid_env.model.urdf_export.write_urdf` (full inertia tensors, so no
+    ``changeDynamics`` approximation).  A changed link that is not physically consistent
+    is refused with a :class:`~dynid_env.errors.ModelError` naming it.
+    """
+    theta = getattr(model, "theta", None)
+    if theta is None or not hasattr(model, "joints") or not hasattr(model, "n_per_joint"):
+        return model.urdf_path, False
+    ref = urdf_standard_theta(model)
+    k = model.n_per_joint
+    changed = [j for j in range(model.n_dof)
+               if not np.array_equal(np.asarray(theta[k * j:k * j + 10]), ref[k * j:k * j + 10])]
+    if not changed:
+        return model.urdf_path, False
+    fd, path = tempfile.mkstemp(suffix=".urdf", prefix="dynid-model-")
+    os.close(fd)
+    try:
+        write_urdf(model, theta, path, links=changed)
+    except ModelError as exc:
+        os.unlink(path)
+        raise ModelError(f"{who} cannot simulate the model's parameters: {exc}") from None
+    except BaseException:
+        os.unlink(path)
+        raise
+    return path, True
