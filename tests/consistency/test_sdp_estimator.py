@@ -114,3 +114,14 @@ def test_rank_deficient_without_prior_is_refused():
     data = build_data(std, process_recording(rec, RAW), np.tile(s2, rec.t.size))
     with pytest.raises(RankDeficientError, match="prior"):
         PhysicallyConsistentWLS(use_prior=False).fit(data)
+
+
+def test_prior_weight_pulls_towards_the_urdf_and_paper_parameters_are_tied():
+    model, rec, data, s2, _ = noisy_data("planar2", "paper", traj_seed=1, periods=2)
+    dist = []
+    for w in (1e-6, 1e-2, 1.0):
+        r = identify(rec, model, RAW, "sdp", sigma2=s2, estimator_options={"prior_weight": w})
+        dist.append(np.linalg.norm((r.theta - model.theta) / r.std))
+    assert dist[0] > dist[1] > dist[2]
+    # any real planar arm has p2 = L1 * MX2 and p5 = g * MX2: the consistent estimate keeps the tie
+    assert np.isclose(r.theta[1] / r.theta[4], model.link1_length / model.g, rtol=1e-6)
