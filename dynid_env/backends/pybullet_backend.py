@@ -1,5 +1,8 @@
 r"""The ``"pybullet"`` backend: a simulated torque-sensed arm.
 
+Longer than 500 lines because the physics and sensor model is documented here in full and the
+per-step hot path is written out on Python floats (see :meth:`PyBulletBackend.step_floats`).
+
 Physics
 -------
 The arm (any fixed-base URDF, ``planar2`` by default) is loaded with
