@@ -1,5 +1,8 @@
 r"""The ``"pybullet"`` backend: a simulated torque-sensed arm.
 
+Longer than 500 lines because the physics and sensor model is documented here in full and the
+per-step hot path is written out on Python floats (see :meth:`PyBulletBackend.step_floats`).
+
 Physics
 -------
 The arm (any fixed-base URDF, ``planar2`` by default) is loaded with
@@ -24,6 +27,11 @@ has gain at most :attr:`PyBulletBackend.FRICTION_GAIN_LIMIT` (1.5; 2 is the
 stability limit) over 64 sampled configurations, so that an arm at rest does
 not chatter (planar2: :math:`\varepsilon = (0.0051, 0.0083)` rad/s).  The
 sensor model below makes this choice invisible to identification.
+
+The simulated arm follows the model: ``PyBulletBackend(model=robot.with_theta(theta))``
+simulates the masses, centres of mass and full inertia tensors of ``theta`` (a temporary
+URDF written by :func:`dynid_env.model.urdf_export.write_urdf` is loaded), not only its
+friction; a changed link that is not physically consistent is refused.
 
 Torques beyond the URDF effort limits are saturated before being applied.
 URDF joint position limits act as PyBullet hard stops.  A link without
@@ -76,6 +84,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from operator import le as _le, lt as _lt
 
 import numpy as np
@@ -83,8 +92,11 @@ import numpy as np
 from dynid_env.plugins.backend import Backend, BackendState, Status
 
 from dynid_env.backends.bullet.urdf_loading import load_urdf
+from dynid_env.model.urdf_export import model_urdf
 from dynid_env.errors import BackendError, InputError, ShapeError
 from dynid_env.input_checks import per_joint, reject_unknown
+
+__all__ = ["PyBulletBackend", "resolve_model"]
 
 _VELOCITY_SOURCES = ("simulator", "encoder", "none")
 # Status flags built once: constructing an IntFlag per step costs about a microsecond.
@@ -115,7 +127,11 @@ class PyBulletBackend(Backend):
     Parameters (keyword-only)
     -------------------------
     model : RobotModel, optional
-        The arm to simulate (its URDF, friction, limits, gear ratio).  Default:
+        The arm to simulate (its URDF, friction, limits, gear ratio) with its parameters
+        ``model.theta``: inertial parameters changed from the URDF's (``with_theta``) are
+        simulated exactly, through a temporary URDF
+        (:func:`dynid_env.model.urdf_export.model_urdf`); a changed link
+        that is not physically consistent is refused, naming the link.  Default:
         ``load_robot(urdf)`` or ``load_robot("planar2")``.
     urdf, tip_link : str, optional
         A URDF path or built-in robot name, used when ``model`` is not given.
@@ -216,15 +232,20 @@ class PyBulletBackend(Backend):
         if self._resolution is not None:
             self._resolution_l, self._inv_resolution_l = self._resolution.tolist(), (1.0 / self._resolution).tolist()
 
-        self._client = PrivateBulletClient(p.GUI if self.gui else p.DIRECT)
-        self._cid = cid = self._client.client_id
+        self._urdf_path, temporary = model_urdf(model, who="PyBulletBackend")
         try:
-            self._body = load_urdf(self._client.loadURDF, model.urdf_path, useFixedBase=True,
-                                   flags=p.URDF_USE_INERTIA_FROM_FILE)
-        except BackendError:
-            self.close()
-            raise
-        self._setup_joints(p)
+            self._client = PrivateBulletClient(p.GUI if self.gui else p.DIRECT)
+            self._cid = cid = self._client.client_id
+            try:
+                self._body = load_urdf(self._client.loadURDF, self._urdf_path, useFixedBase=True,
+                                       flags=p.URDF_USE_INERTIA_FROM_FILE)
+            except BackendError:
+                self.close()
+                raise
+            self._setup_joints(p)
+        finally:
+            if temporary:
+                os.unlink(self._urdf_path)
         g = np.asarray(getattr(model, "gravity", (0.0, 0.0, -9.81)), dtype=float)
         self._client.setGravity(*g.tolist())
         self._client.setTimeStep(self._physics_dt)
@@ -331,7 +352,7 @@ class PyBulletBackend(Backend):
         import xml.etree.ElementTree as ET
 
         try:
-            root = ET.parse(self.model.urdf_path).getroot()
+            root = ET.parse(self._urdf_path).getroot()
         except (OSError, ET.ParseError):  # the model parsed it already; nothing to fix if we cannot
             return
         massless = {link.get("name") for link in root.iter("link") if link.find("inertial") is None}
