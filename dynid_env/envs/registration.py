@@ -2,8 +2,11 @@
 
 ``gymnasium.make("dynid_env/TorqueArm-v0", robot="kuka_iiwa", backend="pybullet", ...)``
 builds a :class:`~dynid_env.envs.torque_arm.TorqueArmEnv`; every keyword goes
-to its constructor.  ``dynid_env/TorqueArmNetwork-v0`` is the real-robot variant.  Episodes are truncated after 20 000 steps (one 20 s
-period of the paper at 1 kHz) unless ``max_episode_steps=`` says otherwise.
+to its constructor.  ``dynid_env/TorqueArmNetwork-v0`` is the real-robot variant.  Episodes are
+truncated by the env itself after ``max_episode_seconds`` of simulated time (20 s: one period of
+the paper), whatever the control period and ``action_repeat``, so the registration sets no
+``max_episode_steps`` (a step count would mean different durations at different rates);
+``gymnasium.make(..., max_episode_steps=N)`` still adds Gymnasium's ``TimeLimit`` on top.
 
 ``import dynid_env`` calls :func:`register_envs_when_gymnasium_loads`: if gymnasium is already
 imported the ids are registered at once, otherwise as soon as gymnasium is imported (a one-shot
@@ -36,7 +39,7 @@ def register_envs() -> None:
         gymnasium.register(
             id=env_id,
             entry_point="dynid_env.envs.torque_arm:TorqueArmEnv",
-            max_episode_steps=20_000,
+            max_episode_steps=None,  # the env truncates after max_episode_seconds (see above)
             nondeterministic=nondeterministic,
             # TorqueArmEnv refuses step() before reset() itself (InputError) and renders before
             # reset, so Gymnasium's OrderEnforcing wrapper would only add a call per step.

@@ -21,7 +21,10 @@ def test_make_after_import_gives_planar2_on_pybullet():
     try:
         u = env.unwrapped
         assert isinstance(u, TorqueArmEnv) and u.model.name == "planar2" and u.backend.name == "pybullet"
-        assert env.spec.id == ENV_ID and env.spec.max_episode_steps == 20_000 and not env.spec.nondeterministic
+        assert env.spec.id == ENV_ID and not env.spec.nondeterministic
+        # issue 18: the time limit is in seconds, kept by the env (20 s = 20 000 steps at 1 kHz),
+        # no longer a step count in the registration that meant another duration at another rate
+        assert env.spec.max_episode_steps is None and u.max_episode_steps == 20_000 and u.max_episode_seconds == 20.0
         np.testing.assert_array_equal(env.action_space.high, [15.0, 6.0])
         assert env.observation_space.shape == (6,)
         assert u.observation_names[:3] == ["q1", "q2", "dq1"]
@@ -129,16 +132,23 @@ def test_observation_layout_and_truth_in_info():
     np.testing.assert_allclose(obs[6:8], q_ref[0])
     np.testing.assert_allclose(obs[:2], q_ref[0], atol=1e-4)  # starts on the reference (encoder rounding)
     obs, reward, term, trunc, info = env.step(np.array([1.0, 0.0]))
-    assert reward == pytest.approx(-np.sum((obs[:2] - obs[6:8]) ** 2))
+    # the tracking reward (issue 18): alive bonus 1 + exp(-|e|^2 / 0.1^2), no longer -|e|^2
+    e2 = np.sum((obs[:2] - obs[6:8]) ** 2)
+    assert reward == pytest.approx(1.0 + np.exp(-e2 / 0.01)) and reward == pytest.approx(sum(
+        v for k, v in info["reward_terms"].items() if k != "squared_error"))
     assert set(info["truth"]) >= {"q", "dq", "ddq", "tau_joint"} and info["t"] == pytest.approx(1e-3)
     np.testing.assert_allclose(obs[4:6], info["truth"]["tau_joint"])  # ideal sensor by default
     env.close()
 
 
 def test_information_reward_is_the_log_det_gain():
-    """Sum of rewards = log det(delta I + sum Y^T S^-1 Y) - log det(delta I), from independent regressor rows."""
+    """Sum of rewards = log det(delta I + sum Y^T S^-1 Y) - log det(delta I), from independent regressor rows.
+
+    With the hold-still baseline, the per-parameter normalisation and the limit penalty off (the
+    defaults since issue 18), the raw D-optimality gain of the former reward."""
     sigma2 = np.array([2.0, 0.5])
-    env = TorqueArmEnv(reward="information", sigma2=sigma2, information_prior=1e-3)
+    env = TorqueArmEnv(reward="information", sigma2=sigma2, information_prior=1e-3,
+                       reward_options={"baseline": None, "normalize": False, "limit_penalty": 0.0})
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)
     rewards, qs, dqs, ddqs = [], [], [], []
