@@ -42,7 +42,10 @@ Every task reports its terms in ``info["reward_terms"]`` (they sum to the reward
     nothing** (the former reward paid about 75 per episode for it).  :math:`d^q_j`,
     :math:`d^{\dot q}_j` are how far :math:`q_j` is beyond its joint limits and :math:`|\dot q_j|`
     beyond its velocity limit (0 inside); the episode terminates 0.5 rad / one velocity limit
-    further.  Options: ``limit_penalty`` :math:`c` = 1, ``termination_penalty`` :math:`P` = 1,
+    further.  The rows' Coulomb column is :math:`\tanh(\dot q / \epsilon)` with ``sign_eps``
+    :math:`\epsilon` = 1e-3 rad/s (0: the identification model's exact sign), so that the
+    rounding-level velocities (1e-15 rad/s) of an arm held still do not count as friction
+    information.  Options: ``limit_penalty`` :math:`c` = 1, ``termination_penalty`` :math:`P` = 1,
     ``baseline`` = ``"hold"`` (or ``None``: no :math:`F^0` term), ``normalize`` = True (divide by
     :math:`N_b`); ``sigma2``, ``information_prior`` (:math:`\delta`, 1e-6) and
     ``information_model`` are env options.  *Optimal policy*: a D-optimal excitation within the
@@ -164,7 +167,7 @@ class InformationTask(_Task):
 
     kind = "information"
     needs_rows = True
-    OPTIONS = ("limit_penalty", "termination_penalty", "baseline", "normalize")
+    OPTIONS = ("limit_penalty", "termination_penalty", "baseline", "normalize", "sign_eps")
 
     def __init__(self, options: dict, *, model, n_dof: int, sigma2, prior: float, lower, upper, velocity) -> None:
         reject_unknown(options, "reward_options for reward='information'", self.OPTIONS)
@@ -192,7 +195,8 @@ class InformationTask(_Task):
         self._lower_l, self._upper_l = list(map(float, lower)), list(map(float, upper))
         self._vel_l = [float(v) for v in velocity]
         self._inv_margin = 1.0 / 0.5
-        self._rows = _row_function(model, n)
+        self.sign_eps = _nonnegative(options, "sign_eps", 1e-3)
+        self._rows = _row_function(model, n, self.sign_eps)
 
     # -- per episode ----------------------------------------------------------------------------
     def reset(self, env, q0) -> None:
@@ -263,7 +267,7 @@ class InformationTask(_Task):
         return r, terms
 
 
-def _row_function(model, n: int):
+def _row_function(model, n: int, sign_eps: float):
     """``rows(q, dq, ddq) -> (n, N_b)`` for one state given as lists: the compiled regressor
     kernel on a base-parameter model of a robot when it is built, ``model.regressor`` otherwise."""
     from dynid_env.model import compiled_regressor
@@ -279,12 +283,13 @@ def _row_function(model, n: int):
 
         def rows(q, dq, ddq):
             flat[:] = [*q, *dq, *ddq]
-            return run(robot, q_a, dq_a, ddq_a)[0].take(index, axis=1)
+            return run(robot, q_a, dq_a, ddq_a, sign_eps=sign_eps)[0].take(index, axis=1)
 
         return rows
 
     def rows(q, dq, ddq):
-        return model.regressor(np.array([q], float), np.array([dq], float), np.array([ddq], float))[0]
+        return model.regressor(np.array([q], float), np.array([dq], float), np.array([ddq], float),
+                               sign_eps=sign_eps)[0]
 
     return rows
 

@@ -148,7 +148,8 @@ def test_information_reward_is_the_log_det_gain():
     defaults since issue 18), the raw D-optimality gain of the former reward."""
     sigma2 = np.array([2.0, 0.5])
     env = TorqueArmEnv(reward="information", sigma2=sigma2, information_prior=1e-3,
-                       reward_options={"baseline": None, "normalize": False, "limit_penalty": 0.0})
+                       reward_options={"baseline": None, "normalize": False, "limit_penalty": 0.0,
+                                       "sign_eps": 0.0})
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(1)
     rewards, qs, dqs, ddqs = [], [], [], []
