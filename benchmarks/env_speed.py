@@ -12,6 +12,10 @@ adds friction, sensor models, limit checks, the observation and ``info``.
 
 Targets (issue 4): >= 20 000 steps/s and >= 20 % of the raw loop's rate.
 
+Then (issue 18) the env's options for RL: ``truth_in_info=False``, ``lean_info=True``, the
+information reward, ``action_repeat=10``, and Gymnasium's sync vector env of 4 (env-steps per
+second, against the single env with the same options; target >= 60 %).
+
 Usage::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/env_speed.py [--steps 20000] [--rounds 5]
@@ -49,13 +53,14 @@ def raw_loop_rate(n_steps: int) -> float:
     return rates
 
 
-def env_rate(env, n_steps: int) -> tuple[float, float]:
-    action = np.array([0.1, 0.05])
+def env_rate(env, n_steps: int, action=None) -> tuple[float, float]:
+    action = np.array([0.1, 0.05]) if action is None else action
     env.reset(seed=0)
+    vector = hasattr(env, "num_envs")  # a vector env resets its sub-envs itself
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_steps):
         _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
+        if not vector and (terminated or truncated):
             env.reset()
     return n_steps / (time.process_time() - c0), n_steps / (time.perf_counter() - t0)
 
@@ -85,7 +90,35 @@ def main(argv=None) -> int:
     print(f"  env.unwrapped.step()          {b:10.0f} steps/s {100 * b / r:5.1f} %  {bw:10.0f} steps/s")
     ok = m >= 20_000 and m >= 0.2 * r
     print(f"  targets (>= 20000 steps/s and >= 20 % of raw): {'met' if ok else 'NOT met'}")
+    rl_options(args.steps, args.rounds)
     return 0
+
+
+def rl_options(n_steps: int, rounds: int) -> None:
+    """Rates with the RL options and in a sync vector env of 4 (issue 18)."""
+    import gymnasium as gym
+
+    env_id = "dynid_env/TorqueArm-v0"
+    cases = [("truth in info (default)", {}), ("truth_in_info=False", {"truth_in_info": False}),
+             ("truth_in_info=False, lean_info=True", {"truth_in_info": False, "lean_info": True}),
+             ("reward='information' (no truth, lean)", {"reward": "information", "truth_in_info": False,
+                                                         "lean_info": True})]
+    print("RL options (gymnasium.make, CPU-time env-steps/s, best round):")
+    for label, kwargs in cases:
+        single, vec = [], []
+        env = gym.make(env_id, **kwargs)
+        venv = gym.make_vec(env_id, num_envs=4, vectorization_mode="sync", **kwargs)
+        for _ in range(rounds):
+            single.append(env_rate(env, n_steps)[0])
+            vec.append(4 * env_rate(venv, n_steps // 4, np.tile([0.1, 0.05], (4, 1)))[0])
+        env.close()
+        venv.close()
+        s, v = max(single), max(vec)
+        print(f"  {label:<40} single {s:8.0f}   sync vector x4 {v:8.0f} ({100 * v / s:5.1f} % of single)")
+    env = gym.make(env_id, action_repeat=10, truth_in_info=False)
+    r = max(env_rate(env, n_steps // 10)[0] for _ in range(rounds))
+    env.close()
+    print(f"  action_repeat=10 (10 ms per env step)     {r:8.0f} env-steps/s = {10 * r:8.0f} backend steps/s")
 
 
 if __name__ == "__main__":

@@ -197,6 +197,7 @@ class InformationTask(_Task):
         self._inv_margin = 1.0 / 0.5
         self.sign_eps = _nonnegative(options, "sign_eps", 1e-3)
         self._rows = _row_function(model, n, self.sign_eps)
+        self._eye_n = np.eye(n)
 
     # -- per episode ----------------------------------------------------------------------------
     def reset(self, env, q0) -> None:
@@ -204,7 +205,7 @@ class InformationTask(_Task):
         self.F = self.prior * np.eye(nb)
         self.Finv = np.eye(nb) / self.prior
         self.logdet = nb * math.log(self.prior)      # exact at the last resync, plus lemma gains
-        self._since_sync = 0
+        self._block = []  # rows since the last exact re-computation (added to F there)
         self._count = 0
         self._mu = []
         if self.baseline == "hold":
@@ -216,22 +217,25 @@ class InformationTask(_Task):
     def add_row(self, q, dq, ddq) -> None:
         """One control step's regressor row (state at its start, mean acceleration over it)."""
         A = self._sqrt_w * self._rows(q, dq, ddq)
-        self.F += A.T @ A
-        self._since_sync += 1
-        if self._since_sync >= RESYNC_STEPS:
+        self._block.append(A)
+        if len(self._block) >= RESYNC_STEPS:
+            W = np.concatenate(self._block)
+            self._block = []
+            self.F += W.T @ W
             logdet = float(np.linalg.slogdet(self.F)[1])
             self.Finv = np.linalg.inv(self.F)
-            self._since_sync = 0
         else:
             B = A @ self.Finv
             G = B @ A.T
-            G[np.diag_indices_from(G)] += 1.0
-            if self.n_dof == 2:
+            if self.n_dof == 2:  # the 2 x 2 inverse on floats: several numpy calls cheaper
                 (g00, g01), (g10, g11) = G.tolist()
+                g00 += 1.0
+                g11 += 1.0
                 det = g00 * g11 - g01 * g10
-                Gi = np.array(((g11, -g01), (-g10, g00))) / det
+                Gi = np.array(((g11 / det, -g01 / det), (-g10 / det, g00 / det)))
                 lemma = math.log(det)
             else:
+                G += self._eye_n
                 Gi = np.linalg.inv(G)
                 lemma = float(np.linalg.slogdet(G)[1])
             self.Finv -= B.T @ (Gi @ B)

@@ -96,8 +96,11 @@ class TorqueArmEnv(gym.Env):
     dtype : {"float64", "float32"}
         Dtype of both spaces and of the observations.
     truth_in_info : bool
-        Put the simulator's ground truth in ``info["truth"]`` (default True; False is about a
-        third faster in vector envs).
+        Put the simulator's ground truth in ``info["truth"]`` (default True).
+    lean_info : bool
+        ``step``'s info holds only events (``termination_reason``, ``observation_clipped``,
+        ``action_clipped`` when True, ``safety_stop``), no routine keys and no reward terms:
+        Gymnasium's vector envs merge every key of every env at every step (about 5 us each).
     action_mode : {"torque", "normalized"}
     out_of_box : {"clip", "raise"}
     q0 : array (n_dof,), optional
@@ -119,7 +122,7 @@ class TorqueArmEnv(gym.Env):
 
     _OPTIONS = ("robot", "urdf", "tip_link", "backend", "backend_options", "reward", "reward_options",
                 "reference", "randomize", "action_repeat", "control_period", "max_episode_seconds", "dtype",
-                "truth_in_info", "action_mode", "out_of_box", "q0", "sigma2", "information_prior",
+                "truth_in_info", "lean_info", "action_mode", "out_of_box", "q0", "sigma2", "information_prior",
                 "information_model", "render_mode", "render_size", "safety")
 
     def __init__(self, **options: Any) -> None:
@@ -146,6 +149,7 @@ class TorqueArmEnv(gym.Env):
             raise InputError(f"dtype must be 'float64' or 'float32', got {dtype!r}")
         self._dtype = np.dtype(dtype)
         self.truth_in_info = bool(options.get("truth_in_info", True))
+        self.lean_info = bool(options.get("lean_info", False))
 
         self._backend_spec = options.get("backend", "pybullet")
         self._backend_options = dict(options.get("backend_options") or {})
@@ -369,13 +373,18 @@ class TorqueArmEnv(gym.Env):
         else:
             terminated, reason = False, None
         truncated = not terminated and self.max_episode_steps is not None and self._steps >= self.max_episode_steps
-        info = {"t": float(state.t), "status": status, "action_clipped": clipped, "tau_commanded": np.array(tau)}
+        if self.lean_info:
+            info = {"action_clipped": True} if clipped else {}
+        else:
+            info = {"t": float(state.t), "status": status, "action_clipped": clipped, "tau_commanded": np.array(tau)}
         if task is not None:
             if rows:
-                reward, info["reward_terms"] = task.reward(x[:n], x[n:2 * n], terminated)
+                reward, terms = task.reward(x[:n], x[n:2 * n], terminated)
             else:
                 target = x[3 * n:4 * n] if self.reward_kind == "tracking" else task.goal.tolist()
-                reward, info["reward_terms"] = task.reward(x[:n], target, terminated)
+                reward, terms = task.reward(x[:n], target, terminated)
+            if not self.lean_info:
+                info["reward_terms"] = terms
         else:
             reward = 0.0
         if terminated or not all(map(_le, map(abs, x[2 * n:3 * n]), self._tau_hi_l)):
