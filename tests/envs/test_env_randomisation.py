@@ -56,7 +56,7 @@ def test_inertia_randomisation_reaches_the_simulated_dynamics_through_model(plan
 
 
 def test_friction_and_noise_randomisation_on_pybullet():
-    env = TorqueArmEnv(randomize={"friction": 0.5, "torque_noise_std": ([0.1, 0.01], [0.5, 0.05])})
+    env = TorqueArmEnv(randomize={"friction": 0.5, "inertia": 0.2, "torque_noise_std": ([0.1, 0.01], [0.5, 0.05])})
     fv, noise = [], []
     for seed in range(4):
         _, info = env.reset(seed=seed, options={"q0": [0.0, 0.0], "dq0": [2.0, -1.0]})
@@ -67,6 +67,9 @@ def test_friction_and_noise_randomisation_on_pybullet():
         # friction at |dq| >> eps: Fv dq + Fc sgn(dq), from the velocity at the step's start
         np.testing.assert_allclose(info["truth"]["tau_friction"], FV * [2.0, -1.0] + FC * [1.0, -1.0], rtol=1e-6)
         fv.append(FV / env.nominal_model.friction_viscous)
+        # the backend is built with model=nominal.with_theta(episode_theta) (whether PyBullet
+        # simulates θ's inertias is the backend's business: docs/rl.md says where it stands)
+        np.testing.assert_array_equal(env.backend.model.theta, env.episode_theta)
         noise.append(env.backend.torque_noise_std)
     fv, noise = np.array(fv), np.array(noise)
     assert np.all((0.5 <= fv) & (fv <= 1.5)) and np.ptp(fv) > 0.05
