@@ -133,12 +133,14 @@ class Bounds:
     tau_hi: list[float]
 
 
-def build_spaces(*, model, n_dof: int, backend, action_mode: str, dtype, reference_extremes=None,
-                 observe_phase: bool = False, goal: bool = False, effort_backend=None) -> Bounds:
+def build_spaces(*, model, n_dof: int, action_mode: str, dtype, torque_noise_std=0.0, torque_bias=0.0,
+                 reference_extremes=None, observe_phase: bool = False, goal: bool = False,
+                 effort_backend=None) -> Bounds:
     """The env's action and observation boxes (see the module docstring).
 
-    ``reference_extremes``: ``(lo, hi)`` arrays of shape (3, n_dof) bounding ``q_ref, dq_ref,
-    ddq_ref`` over every reference the env may play, or ``None`` without a reference.
+    ``torque_noise_std``, ``torque_bias``: the largest sensor noise std and bias per joint (N*m)
+    the episodes may have; ``reference_extremes``: ``(lo, hi)`` arrays of shape (3, n_dof)
+    bounding ``q_ref, dq_ref, ddq_ref`` over every reference the env may play, or ``None``.
     """
     n = n_dof
     lower, upper, vel, effort = robot_limits(model, n, effort_backend)
@@ -149,8 +151,8 @@ def build_spaces(*, model, n_dof: int, backend, action_mode: str, dtype, referen
     q_lo = np.where(np.isfinite(lower), lower - POSITION_MARGIN, -UNLIMITED_POSITION)
     q_hi = np.where(np.isfinite(upper), upper + POSITION_MARGIN, UNLIMITED_POSITION)
     dq_hi = np.where(np.isfinite(vel), 2.0 * vel, UNLIMITED_VELOCITY)
-    noise = np.asarray(getattr(backend, "torque_noise_std", 0.0), float) * np.ones(n)
-    bias = np.abs(np.asarray(getattr(backend, "torque_bias", 0.0), float)) * np.ones(n)
+    noise = np.asarray(torque_noise_std, float) * np.ones(n)
+    bias = np.abs(np.asarray(torque_bias, float)) * np.ones(n)
     fc = np.abs(np.asarray(getattr(model, "friction_coulomb", np.zeros(n)), float)) * np.ones(n)
     # the sensor reads sat(tau) + Fc (sgn - tanh): at most effort + 2 Fc, plus bias and noise
     tau_hi = effort + 2.0 * fc + bias + 6.0 * noise

@@ -251,8 +251,12 @@ class TorqueArmEnv(gym.Env):
 
     def _build_spaces(self) -> None:
         extremes = None if self.references is None else self.references.extremes
-        b = build_spaces(model=self.model, n_dof=self.n_dof, backend=self._noise_bounds_source(),
-                         action_mode=self.action_mode, dtype=self._dtype, reference_extremes=extremes,
+        noise = getattr(self.backend, "torque_noise_std", 0.0)
+        if self.randomization.noise is not None:  # the largest noise an episode may draw
+            noise = self.randomization.noise[1]
+        b = build_spaces(model=self.model, n_dof=self.n_dof, action_mode=self.action_mode, dtype=self._dtype,
+                         torque_noise_std=noise, torque_bias=getattr(self.backend, "torque_bias", 0.0),
+                         reference_extremes=extremes,
                          observe_phase=True, goal=self.reward_kind == "reaching",
                          effort_backend=getattr(self.backend, "effort_limits", None))
         self.action_space, self.observation_space, self.observation_names = b.action_space, b.observation_space, b.names
@@ -263,17 +267,6 @@ class TorqueArmEnv(gym.Env):
         self._low_l = self.action_space.low.astype(float).tolist()
         self._high_l = self.action_space.high.astype(float).tolist()
         self._effort_l = b.effort.tolist()
-
-    def _noise_bounds_source(self):
-        """The backend, or (noise randomised) a stand-in carrying the largest noise it may draw."""
-        if self.randomization.noise is None:
-            return self.backend
-
-        class _Widest:
-            torque_noise_std = self.randomization.noise[1]
-            torque_bias = getattr(self.backend, "torque_bias", 0.0)
-
-        return _Widest()
 
     # -- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
