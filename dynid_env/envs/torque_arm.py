@@ -197,7 +197,8 @@ class TorqueArmEnv(gym.Env):
                                        information=self._information_args(options))
         self.information_model = getattr(self.task, "model", None)
         self._build_spaces()
-        self.episode_theta = None if self.model is None else np.array(self.model.theta, float)
+        theta = getattr(self.model, "theta", None)
+        self.episode_theta = None if theta is None else np.array(theta, float)
         self._viewer = None
         self._state = None
         self._k = 0
@@ -299,8 +300,8 @@ class TorqueArmEnv(gym.Env):
         if self.task is not None:
             self.task.reset(self, np.asarray(q0, float))
         info = self._info(self._state, None, False)
-        if self.truth_in_info and self.episode_theta is not None:
-            info["theta"] = self.episode_theta.copy()
+        if self.truth_in_info and self.episode_theta is not None and self._state.truth is not None:
+            info["theta"] = self.episode_theta.copy()  # a simulator's truth, not a real arm's
         obs = np.clip(self._observation(self._state, self._dq), self._obs_lo, self._obs_hi)
         return obs.astype(self._dtype, copy=False), info
 
