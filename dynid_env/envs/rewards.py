@@ -198,6 +198,9 @@ class InformationTask(_Task):
         self.sign_eps = _nonnegative(options, "sign_eps", 1e-3)
         self._rows = _row_function(model, n, self.sign_eps)
         self._eye_n = np.eye(n)
+        self._inv_sigma2_l = self._inv_sigma2.tolist()
+        self._s01 = math.sqrt(self._inv_sigma2_l[0] * self._inv_sigma2_l[-1])
+        self._w_block = np.tile(self._inv_sigma2, RESYNC_STEPS)[:, None]  # row weights of a block
 
     # -- per episode ----------------------------------------------------------------------------
     def reset(self, env, q0) -> None:
@@ -209,36 +212,40 @@ class InformationTask(_Task):
         self._count = 0
         self._mu = []
         if self.baseline == "hold":
-            A0 = self._sqrt_w * self._rows(list(q0), [0.0] * self.n_dof, [0.0] * self.n_dof)
+            A0 = self._sqrt_w * self._rows(list(q0), [0.0] * self.n_dof, [0.0] * self.n_dof).copy()
             mu = np.linalg.eigvalsh(A0 @ A0.T)  # the nonzero eigenvalues of A0^T A0 (rank <= n)
             self._mu = [float(v) for v in mu if v > 1e-12 * max(1.0, float(mu.max()))]
         self._gain = 0.0  # of the current env step, over its control steps
 
     def add_row(self, q, dq, ddq) -> None:
         """One control step's regressor row (state at its start, mean acceleration over it)."""
-        A = self._sqrt_w * self._rows(q, dq, ddq)
-        self._block.append(A)
+        Y = self._rows(q, dq, ddq)
+        self._block.append(Y)
         if len(self._block) >= RESYNC_STEPS:
             W = np.concatenate(self._block)
             self._block = []
-            self.F += W.T @ W
+            self.F += W.T @ (self._w_block * W)
             logdet = float(np.linalg.slogdet(self.F)[1])
             self.Finv = np.linalg.inv(self.F)
         else:
-            B = A @ self.Finv
-            G = B @ A.T
-            if self.n_dof == 2:  # the 2 x 2 inverse on floats: several numpy calls cheaper
-                (g00, g01), (g10, g11) = G.tolist()
-                g00 += 1.0
-                g11 += 1.0
+            # lemma with A = S Y (S = Sigma^-1/2): G = I + S (Y F^-1 Y^T) S, and
+            # F^-1 -= (Y F^-1)^T (S G^-1 S) (Y F^-1) -- S applied on floats, not as an array op
+            C = Y @ self.Finv
+            H = C @ Y.T
+            if self.n_dof == 2:  # the 2 x 2 algebra on floats: several numpy calls cheaper
+                (h00, h01), (h10, h11) = H.tolist()
+                w0, w1 = self._inv_sigma2_l
+                s01 = self._s01
+                g00, g01, g10, g11 = 1.0 + w0 * h00, s01 * h01, s01 * h10, 1.0 + w1 * h11
                 det = g00 * g11 - g01 * g10
-                Gi = np.array(((g11 / det, -g01 / det), (-g10 / det, g00 / det)))
+                Gi = np.array(((w0 * g11 / det, -s01 * g01 / det), (-s01 * g10 / det, w1 * g00 / det)))
                 lemma = math.log(det)
             else:
-                G += self._eye_n
-                Gi = np.linalg.inv(G)
+                S = self._sqrt_w
+                G = self._eye_n + S * H * S.T
+                Gi = S * np.linalg.inv(G) * S.T
                 lemma = float(np.linalg.slogdet(G)[1])
-            self.Finv -= B.T @ (Gi @ B)
+            self.Finv -= C.T @ (Gi @ C)
             logdet = self.logdet + lemma
         gain = logdet - self.logdet
         self.logdet = logdet

@@ -144,3 +144,34 @@ def test_cross_entropy_search_learns_a_linear_policy_that_survives():
     assert not terminated and steps == env.max_episode_steps
     assert ret > crash_ret + env.max_episode_steps  # it learnt to survive the whole episode
     env.close()
+
+
+def test_information_reward_on_seven_joints_with_action_repeat_is_exact():
+    """The n x n lemma path (kuka_iiwa) and one row per backend step under action_repeat."""
+    env = TorqueArmEnv(robot="kuka_iiwa", reward="information", action_repeat=3, truth_in_info=False,
+                       reward_options={"baseline": None, "normalize": False, "limit_penalty": 0.0, "sign_eps": 0.0})
+    base = env.information_model
+    env.reset(seed=0)
+    rng = np.random.default_rng(2)
+    total, rows = 0.0, []
+    q, dq = env._state.q.copy(), env._dq.copy()
+    for _ in range(40):  # 120 rows: one exact resync (every 64) and Woodbury updates on both sides
+        tau = rng.uniform(-0.5, 0.5, size=7)
+        _, r, terminated, _, _ = env.step(tau)
+        total += r
+        assert not terminated
+    env.close()
+    # replay the same torques on a fresh backend to collect the rows independently
+    replay = TorqueArmEnv(robot="kuka_iiwa", truth_in_info=False)
+    replay.reset(seed=0)
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        tau = rng.uniform(-0.5, 0.5, size=7)
+        for _sub in range(3):
+            obs, *_ = replay.step(tau)
+            rows.append((q, dq, (obs[7:14] - dq) / replay.dt))
+            q, dq = obs[:7].copy(), obs[7:14].copy()
+    replay.close()
+    W = base.observation_matrix(*(np.array(x) for x in zip(*rows)))
+    F = 1e-6 * np.eye(base.n_params) + W.T @ W
+    assert total == pytest.approx(np.linalg.slogdet(F)[1] - base.n_params * np.log(1e-6), rel=1e-8)
