@@ -95,7 +95,8 @@ def test_information_reward_holding_still_earns_nothing_and_limits_cost():
     {"reward": "reaching", "dtype": "float32"},
     {"reward": "tracking", "reference": "TRAJ", "action_repeat": 5, "randomize": {"q0": 0.05, "phase": True}},
     {"reward": "information", "truth_in_info": False, "control_period": 0.002},
-], ids=["reaching-float32", "tracking-repeat-randomised", "information-2ms"])
+    {"randomize": {"friction": 0.3, "inertia": 0.2, "torque_noise_std": (0.0, 0.5), "q0": 0.1}, "lean_info": True},
+], ids=["reaching-float32", "tracking-repeat-randomised", "information-2ms", "physics-randomised-lean"])
 def test_check_env_on_the_new_modes(kwargs):
     kwargs = dict(kwargs)
     if kwargs.get("reference") == "TRAJ":
