@@ -55,6 +55,25 @@ def test_inertia_randomisation_reaches_the_simulated_dynamics_through_model(plan
     env.close()
 
 
+def test_inertia_randomisation_changes_the_pybullet_arm(planar2):
+    """PyBulletBackend(model=...) simulates the model's theta, so the episode's arm is the drawn one."""
+    env = TorqueArmEnv(randomize={"inertia": 0.3}, truth_in_info=True, safety=False)
+    q0, tau = [0.3, -0.7], np.array([2.0, 0.5])
+    ddq = []
+    for seed in (3, 4):
+        env.reset(seed=seed, options={"q0": q0})
+        _, _, _, _, info = env.step(tau)
+        episode = planar2.with_theta(env.episode_theta)
+        expected = episode.forward_dynamics([q0], [[0.0, 0.0]], [tau])[0]
+        # one control step from rest: the Coulomb term is smoothed to 0 at dq = 0, viscous is 0
+        np.testing.assert_allclose(info["truth"]["ddq"], expected, rtol=1e-5)
+        ddq.append(info["truth"]["ddq"])
+    assert not np.allclose(ddq[0], ddq[1], rtol=1e-3)  # two draws, two arms
+    nominal = planar2.forward_dynamics([q0], [[0.0, 0.0]], [tau])[0]
+    assert not np.allclose(ddq[0], nominal, rtol=1e-3)
+    env.close()
+
+
 def test_friction_and_noise_randomisation_on_pybullet():
     env = TorqueArmEnv(randomize={"friction": 0.5, "inertia": 0.2, "torque_noise_std": ([0.1, 0.01], [0.5, 0.05])})
     fv, noise = [], []
@@ -67,8 +86,7 @@ def test_friction_and_noise_randomisation_on_pybullet():
         # friction at |dq| >> eps: Fv dq + Fc sgn(dq), from the velocity at the step's start
         np.testing.assert_allclose(info["truth"]["tau_friction"], FV * [2.0, -1.0] + FC * [1.0, -1.0], rtol=1e-6)
         fv.append(FV / env.nominal_model.friction_viscous)
-        # the backend is built with model=nominal.with_theta(episode_theta) (whether PyBullet
-        # simulates θ's inertias is the backend's business: docs/rl.md says where it stands)
+        # the backend is built with model=nominal.with_theta(episode_theta)
         np.testing.assert_array_equal(env.backend.model.theta, env.episode_theta)
         noise.append(env.backend.torque_noise_std)
     fv, noise = np.array(fv), np.array(noise)
