@@ -2,9 +2,9 @@
 
 A :class:`Recording` holds ``M`` samples of an ``n_dof`` arm on a uniform time
 grid, validated when it is built.  It saves to and loads from NPZ and CSV
-(schema in ``docs/data-format.md``), and :func:`load_foreign_csv` turns any
-controller's CSV log into one from a small column mapping (TOML, JSON or a
-dict), without code.
+(schema in ``docs/data-format.md``), and :func:`load_foreign_csv` (in
+:mod:`dynid_env.experiment.log_import`, re-exported here) turns any controller's
+CSV log into one from a small column mapping (TOML, JSON or a dict), without code.
 
 Alignment: row ``k`` pairs the state ``(t_k, q_k, dq_k)`` with the torque the
 sensor read while the arm moved on from that state (see
@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import numpy as np
 from dynid_env.errors import NonFiniteError, RecordingError, ShapeError
 from dynid_env.json_safe import to_jsonable
 
-__all__ = ["Recording", "load_foreign_csv", "FORMAT", "FORMAT_VERSION", "UNITS"]
+__all__ = ["Recording", "load_foreign_csv", "FORMAT", "FORMAT_VERSION", "UNITS"]  # the last two from log_import
 
 FORMAT = "dynid-env/recording"
 FORMAT_VERSION = 1
@@ -34,27 +33,6 @@ FORMAT_VERSION = 1
 JOINT_FIELDS = ("q", "dq", "tau_measured", "tau_commanded", "q_ref", "dq_ref", "ddq_ref")
 REQUIRED = ("q", "tau_measured")
 
-#: unit name -> factor to SI (rad, rad/s, N*m, s), per quantity; "counts" needs counts_per_rev
-UNITS: dict[str, dict[str, float]] = {
-    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9, "min": 60.0},
-    "angle": {"rad": 1.0, "mrad": 1e-3, "deg": math.pi / 180.0, "rev": 2.0 * math.pi},
-    "angular_velocity": {"rad/s": 1.0, "mrad/s": 1e-3, "deg/s": math.pi / 180.0, "rpm": 2.0 * math.pi / 60.0,
-                         "rev/s": 2.0 * math.pi},
-    "torque": {"N*m": 1.0, "Nm": 1.0, "N.m": 1.0, "N·m": 1.0, "mN*m": 1e-3, "mNm": 1e-3, "N*mm": 1e-3,
-               "Nmm": 1e-3, "kN*m": 1e3, "kNm": 1e3},
-}
-#: mapping section -> (Recording field, quantity)
-_SECTIONS = {
-    "q": ("q", "angle"),
-    "dq": ("dq", "angular_velocity"),
-    "tau": ("tau_measured", "torque"),
-    "tau_measured": ("tau_measured", "torque"),
-    "tau_commanded": ("tau_commanded", "torque"),
-    "q_ref": ("q_ref", "angle"),
-    "dq_ref": ("dq_ref", "angular_velocity"),
-    "ddq_ref": ("ddq_ref", "angular_acceleration"),
-}
-UNITS["angular_acceleration"] = {"rad/s^2": 1.0, "rad/s2": 1.0, "deg/s^2": math.pi / 180.0, "deg/s2": math.pi / 180.0}
 
 
 @dataclass
@@ -455,146 +433,10 @@ def _check_table_finite(path, header, table) -> None:
                          f"{bad_rows.size} row(s) hold NaN/inf: {shown}")
 
 
-# -- foreign logs -----------------------------------------------------------------------------------
-def _load_mapping(mapping) -> dict:
-    if isinstance(mapping, dict):
-        return mapping
-    path = Path(os.fspath(mapping))
-    try:
-        if path.suffix.lower() == ".toml":
-            import tomllib
+# -- foreign logs: dynid_env.experiment.log_import, re-exported here (lazily: that module imports this one)
+def __getattr__(name):
+    if name in ("load_foreign_csv", "UNITS"):
+        from dynid_env.experiment import log_import
 
-            with open(path, "rb") as fh:
-                return tomllib.load(fh)
-        if path.suffix.lower() == ".json":
-            return json.loads(path.read_text())
-    except (OSError, ValueError) as exc:  # tomllib.TOMLDecodeError and JSONDecodeError are ValueErrors
-        raise RecordingError(f"cannot read the column mapping {path}: {exc}") from exc
-    raise RecordingError(f"column mapping {path} must be a .toml or .json file (or a dict)")
-
-
-def _unit_factor(section: str, spec: dict, quantity: str, counts_per_rev) -> float:
-    unit = spec.get("unit", "s" if quantity == "time" else next(iter(UNITS[quantity])))
-    if unit == "counts" and quantity == "angle":
-        if counts_per_rev is None:
-            raise RecordingError(f"mapping [{section}] uses unit 'counts' but gives no counts_per_rev "
-                                 "(joint-side counts per revolution)")
-        return 2.0 * math.pi / float(counts_per_rev)
-    table = UNITS[quantity]
-    if unit not in table:
-        import difflib
-
-        close = difflib.get_close_matches(str(unit), list(table), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        known = list(table) + (["counts"] if quantity == "angle" else [])
-        raise RecordingError(f"mapping [{section}] has unknown {quantity.replace('_', ' ')} unit {unit!r}{hint} "
-                             f"(known: {', '.join(known)})")
-    return table[unit]
-
-
-def _columns(section: str, spec: dict, header: list[str], n: int | None) -> list[int]:
-    names = spec.get("columns")
-    if names is None and "column" in spec:
-        names = [spec["column"]]
-    if not isinstance(names, list) or not names or not all(isinstance(c, str) for c in names):
-        raise RecordingError(f"mapping [{section}] needs columns = [\"name\", ...] (one per joint), got {names!r}")
-    if n is not None and len(names) != n:
-        raise RecordingError(f"mapping [{section}] lists {len(names)} columns, but [q] lists {n} (one per joint)")
-    out = []
-    for name in names:
-        if name not in header:
-            import difflib
-
-            close = difflib.get_close_matches(name, header, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise RecordingError(f"mapping [{section}] names column {name!r}, which the log does not have{hint} "
-                                 f"(columns: {', '.join(header)})")
-        out.append(header.index(name))
-    return out
-
-
-def load_foreign_csv(path, mapping, *, sampling_tolerance: float = 0.5) -> Recording:
-    """Turn a controller's CSV log into a :class:`Recording` using a column mapping.
-
-    Parameters
-    ----------
-    path : path of the CSV log (header line required; ``#`` comment lines skipped).
-    mapping : dict, or path of a ``.toml`` / ``.json`` file, with sections::
-
-            delimiter = ","            # optional (sniffed from the header otherwise)
-            skip_rows = 0              # optional: lines to drop before the header
-            counts_per_rev = 327680    # only for unit = "counts" (joint-side counts)
-            period = 20.0              # optional: excitation period (s) -> period_boundaries
-            [time]   column = "t_ms", unit = "ms"          (s, ms, us, ns, min)
-            [q]      columns = ["p1", "p2"], unit = "deg"  (rad, mrad, deg, rev, counts)
-            [tau]    columns = ["m1", "m2"], unit = "mN*m" (N*m, mN*m, N*mm, kN*m)
-            [dq]     optional, unit rad/s, deg/s, rpm, ...
-            [tau_commanded], [q_ref], [dq_ref], [ddq_ref]  optional
-            [metadata]  optional, copied into the recording
-
-       Every section takes an optional ``scale`` (a number or one per
-       column) multiplied after the unit conversion, e.g. ``-1`` for a sensor
-       mounted the other way round.
-    sampling_tolerance : accepted jitter of the time step, as a fraction of it.
-
-    Raises
-    ------
-    RecordingError
-        Naming the mapping section, the column and the row: unknown column or
-        unit, wrong column count on a row, non-numeric cell, non-monotonic time,
-        gaps; :class:`~dynid_env.errors.NonFiniteError` for NaN/empty cells.
-    """
-    path = Path(path)
-    spec = _load_mapping(mapping)
-    allowed = {"delimiter", "skip_rows", "comment", "counts_per_rev", "period", "time", "metadata", "joint_names"} | set(_SECTIONS)
-    unknown = sorted(set(spec) - allowed)
-    if unknown:
-        raise RecordingError(f"mapping has unknown key(s) {unknown}; known: {', '.join(sorted(allowed))}")
-    for needed in ("time", "q"):
-        if needed not in spec:
-            raise RecordingError(f"mapping needs a [{needed}] section")
-    if "tau" not in spec and "tau_measured" not in spec:
-        raise RecordingError("mapping needs a [tau] section (the measured joint torques)")
-    _, header, cells = _read_table(path, delimiter=spec.get("delimiter"), comment=spec.get("comment", "#"),
-                                   skip_rows=int(spec.get("skip_rows", 0)))
-    time_spec = spec["time"]
-    t_col = _columns("time", time_spec, header, None)
-    if len(t_col) != 1:
-        raise RecordingError(f"mapping [time] must name one column, got {len(t_col)}")
-    used = [t_col[0]]
-    fields = {}
-    n = None
-    for section in ("q",) + tuple(s for s in _SECTIONS if s != "q"):
-        if section not in spec:
-            continue
-        sec = spec[section]
-        if not isinstance(sec, dict):
-            raise RecordingError(f"mapping [{section}] must be a table with columns/unit, got {sec!r}")
-        field_name, quantity = _SECTIONS[section]
-        cols = _columns(section, sec, header, n)
-        n = len(cols) if n is None else n
-        factor = _unit_factor(section, sec, quantity, spec.get("counts_per_rev"))
-        scale = np.broadcast_to(np.asarray(sec.get("scale", 1.0), dtype=float), (n,))
-        fields[field_name] = (cols, factor * scale)
-        used += cols
-    table = cells.numeric(used)
-    _check_table_finite(path, [header[i] for i in used], table)
-    t_factor = _unit_factor("time", time_spec, "time", None) * float(time_spec.get("scale", 1.0))
-    t_raw = table[:, 0] * t_factor
-    pos = {c: i for i, c in enumerate(used)}
-    arrays = {name: table[:, [pos[c] for c in cols]] * factor for name, (cols, factor) in fields.items()}
-    try:
-        t0 = float(t_raw[0])
-        meta = dict(spec.get("metadata", {}))
-        meta.update({"source": str(path), "t0": t0, "mapping": to_jsonable({k: v for k, v in spec.items() if k != "metadata"})})
-        rec = Recording(t=t_raw - t0, joint_names=spec.get("joint_names"), metadata=meta,
-                        sampling_tolerance=sampling_tolerance, **arrays)
-    except RecordingError as exc:
-        raise RecordingError(f"{path} (time column {header[t_col[0]]!r}): {exc}") from None
-    if "period" in spec:
-        samples = float(spec["period"]) * rec.sample_rate
-        if abs(samples - round(samples)) > 1e-6 * samples:
-            raise RecordingError(f"period {spec['period']} s is not a whole number of samples at {rec.sample_rate:g} Hz")
-        per = int(round(samples))
-        rec.period_boundaries = np.arange(0, rec.n_samples // per + 1) * per
-    return rec
+        return getattr(log_import, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
