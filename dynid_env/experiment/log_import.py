@@ -355,8 +355,9 @@ def _resampled(path, t_raw, values, repeats, stale, groups, spec, tol, where, re
     t_new = start + np.arange(count) / rate
     arrays = {groups[s][0]: resample_uniform(times[s], kept[s], t_new, method) for s in values}
     group_gap = {s: float(np.max(np.diff(tt))) for s, tt in times.items()}
-    report.update(step_min=float(steps.min()), step_median=float(np.median(steps)), step_max=float(steps.max()),
-                  steps_over_1_5_nominal=int(np.sum(steps > 1.5 * nominal)), resampled=True, rate=rate,
+    raw = np.diff(t_raw)
+    report.update(step_min=float(raw.min()), step_median=float(np.median(raw)), step_max=float(raw.max()),
+                  fresh_step_max=float(steps.max()), steps_over_1_5_nominal=int(np.sum(steps > 1.5 * nominal)), resampled=True, rate=rate,
                   method=method, stale=("dropped" if drop else "kept"), n_samples=count,
                   shifts={s: groups[s][3] for s in values if groups[s][3]}, longest_gap_per_signal=group_gap,
                   span=[float(start - t_raw[0]), float(end - t_raw[0])])
@@ -371,8 +372,9 @@ def describe_import(report: dict) -> list[str]:
              f"{1e3 * report['step_max']:.3g} ms (median {1e3 * report['step_median']:.3g} ms)"]
     if report.get("resampled"):
         shifts = ", ".join(f"[{s}] {1e3 * v:+.3g} ms" for s, v in report.get("shifts", {}).items()) or "none"
-        lines.append(f"resampled ({report['method']}, stale rows {report['stale']}) onto {report['n_samples']} "
-                     f"uniform samples at {report['rate']:g} Hz; shifts: {shifts}")
+        lines.append(f"longest step between fresh rows {1e3 * report['fresh_step_max']:.3g} ms; resampled "
+                     f"({report['method']}, stale rows {report['stale']}) onto {report['n_samples']} uniform samples "
+                     f"at {report['rate']:g} Hz; shifts: {shifts}")
     return lines
 
 

@@ -16,18 +16,28 @@ Velocity and acceleration, three ways (``ProcessingSettings.derivative``):
     differences, or a Savitzky-Golay fit when ``savgol_window`` is set;
 ``"fft"``
     exact differentiation of the period-averaged (hence periodic) signal in
-    the frequency domain, :math:`\dot x = \mathcal F^{-1}(i\omega_k X_k)`.
+    the frequency domain, :math:`\dot x = \mathcal F^{-1}(i\omega_k X_k)`;
+``"measured"``
+    the recording's measured velocity ``dq`` (low-passed like the position),
+    and its numerical derivative as the acceleration.
+
+A log that is not periodic is processed once as a whole; its true ends lose
+the filter's settling time (``ProcessingSettings.trim``, computed by
+:func:`dynid_env.processing.windows.edge_time` unless given), and training and
+held-out windows are slices of the result (:meth:`ProcessedData.window`), so
+no cut edge is ever filtered or differentiated.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 import scipy.signal as ss
 
 from dynid_env.errors import InputError, RecordingError, ShapeError
 from dynid_env.input_checks import as_float_array, check_finite, reject_unknown
+from dynid_env.processing.windows import edge_time
 
 __all__ = [
     "ProcessingSettings", "PeriodAverage", "ProcessedData", "period_average", "lowpass",
@@ -35,7 +45,7 @@ __all__ = [
     "process_recording",
 ]
 
-_DERIVATIVES = ("reference", "numerical", "fft")
+_DERIVATIVES = ("reference", "numerical", "fft", "measured")
 
 
 @dataclass(frozen=True)
@@ -64,12 +74,17 @@ class ProcessingSettings:
         torque equals the filtered regressor times theta exactly.  Without it
         the smeared Coulomb jumps in the torque meet sharp ``sgn(dq)`` columns,
         a bias measured at 2-2.5 std on planar2's joint-2 Coulomb term.
-    derivative : {"reference", "numerical", "fft"}, default "reference"
+    derivative : {"reference", "numerical", "fft", "measured"}, default "reference"
     savgol_window : int or None
         Savitzky-Golay window (odd, samples) for ``"numerical"``; None = central differences.
     savgol_order : int, default 4
     decimate : int, default 1
         Keep every ``decimate``-th sample after filtering.
+    trim : float or None
+        Seconds dropped at each true end of a non-averaged signal after
+        filtering and differentiation (edge transients); None = the filter's
+        settling time plus the derivative stencil
+        (:func:`dynid_env.processing.windows.edge_time`), 0 keeps every sample.
     """
 
     period: float | None = None
@@ -84,6 +99,7 @@ class ProcessingSettings:
     savgol_window: int | None = None
     savgol_order: int = 4
     decimate: int = 1
+    trim: float | None = None
 
     def __post_init__(self):
         if self.derivative not in _DERIVATIVES:
@@ -99,6 +115,8 @@ class ProcessingSettings:
             raise InputError(f"cutoff_hz must be positive or None, got {self.cutoff_hz!r}")
         if int(self.decimate) < 1 or int(self.skip_periods) < 0:
             raise InputError(f"decimate must be >= 1 and skip_periods >= 0, got {self.decimate!r}, {self.skip_periods!r}")
+        if self.trim is not None and not float(self.trim) >= 0:
+            raise InputError(f"trim must be >= 0 s or None (automatic), got {self.trim!r}")
         if self.savgol_window is not None and (int(self.savgol_window) % 2 == 0 or self.savgol_window <= self.savgol_order):
             raise InputError(f"savgol_window must be odd and > savgol_order={self.savgol_order}, got {self.savgol_window!r}")
 
@@ -133,6 +151,10 @@ class ProcessedData:
 
     ``q_spread`` / ``tau_spread`` (M, n_dof) are the per-sample standard deviations
     over the averaged periods (None without averaging); ``n_periods`` how many were averaged.
+    ``trimmed`` is the time (s) dropped at each true end.  A window
+    (:meth:`window`, and the trimmed data itself) keeps the whole processed
+    series in ``full`` and its rows in ``rows``, so that the regressor is
+    filtered over the whole series too (:meth:`filtered_regressor`).
     """
 
     t: np.ndarray
@@ -144,10 +166,50 @@ class ProcessedData:
     n_periods: int = 1
     q_spread: np.ndarray | None = None
     tau_spread: np.ndarray | None = None
+    trimmed: float = 0.0
+    full: "ProcessedData | None" = field(default=None, repr=False, compare=False)
+    rows: tuple[int, int] | None = None
 
     @property
     def n_samples(self) -> int:
         return self.t.shape[0]
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """``(first sample time, last sample time + one step)`` in s: the window these samples cover."""
+        dt = float(np.mean(np.diff(self.t))) if self.t.size > 1 else 0.0
+        return float(self.t[0]), float(self.t[-1] + dt)
+
+    def _slice(self, lo: int, hi: int) -> "ProcessedData":
+        full = self.full if self.full is not None else self
+        cut = lambda a: None if a is None else a[lo:hi]  # noqa: E731
+        return ProcessedData(t=full.t[lo:hi], q=full.q[lo:hi], dq=full.dq[lo:hi], ddq=full.ddq[lo:hi],
+                             tau=full.tau[lo:hi], settings=self.settings, n_periods=self.n_periods,
+                             q_spread=cut(full.q_spread), tau_spread=cut(full.tau_spread), trimmed=self.trimmed,
+                             full=full, rows=(int(lo), int(hi)))
+
+    def window(self, start: float | None = None, end: float | None = None) -> "ProcessedData":
+        """The samples with ``start <= t < end`` (s, the recording's time axis), within the trimmed span.
+
+        Slices the series processed as a whole: no edge of the window is
+        filtered or differentiated.  The window used is :attr:`span` of the result.
+        """
+        full = self.full if self.full is not None else self
+        lo0, hi0 = self.rows if self.rows is not None else (0, full.t.size)
+        lo = lo0 if start is None else max(lo0, int(np.searchsorted(full.t, start - 1e-9, side="left")))
+        hi = hi0 if end is None else min(hi0, int(np.searchsorted(full.t, end - 1e-9, side="left")))
+        if hi - lo < 2:
+            a, b = self.span
+            raise InputError(f"window [{start}, {end}) s holds {max(hi - lo, 0)} sample(s); the processed data cover "
+                             f"[{a:.6g}, {b:.6g}) s (after trimming {self.trimmed:.3g} s at each end)")
+        return self._slice(lo, hi)
+
+    def filtered_regressor(self, model) -> np.ndarray:
+        """``model``'s regressor (M, n_dof, N) at these samples, with the torque's low-pass (parallel filtering)
+        applied over the whole processed series before slicing."""
+        full = self.full if self.full is not None else self
+        Y = full.filter_like_torque(model.regressor(full.q, full.dq, full.ddq))
+        return Y if self.rows is None else Y[self.rows[0]:self.rows[1]]
 
     @property
     def n_dof(self) -> int:
@@ -182,7 +244,8 @@ def _sample_rate(t: np.ndarray) -> float:
         i = int(np.argmax(np.abs(dt - dt.mean())))
         raise RecordingError(
             f"samples are not uniformly spaced (gap of {dt[i]:.6g} s at sample {i + 1}, nominal {dt.mean():.6g} s); "
-            "resample the recording first"
+            "resample the log onto a uniform grid first: a [resample] section in its column mapping "
+            "(`dynid import`, docs/data-format.md)"
         )
     return 1.0 / float(dt.mean())
 
@@ -313,7 +376,7 @@ def decimate(factor: int, *arrays):
 
 
 def process(t, q, tau, settings: ProcessingSettings | None = None, *, reference=None,
-            period: float | None = None) -> ProcessedData:
+            period: float | None = None, dq_measured=None) -> ProcessedData:
     """Turn a raw recording ``(t (M,), q (M, n), tau (M, n))`` into identification samples.
 
     Steps, in order: period averaging (``settings.average``), zero-phase
@@ -323,7 +386,10 @@ def process(t, q, tau, settings: ProcessingSettings | None = None, *, reference=
     time axis must be the reference's (``t = 0`` at the start of a period).
     ``reference`` may also be a ``(q_ref, dq_ref, ddq_ref)`` tuple of (M, n)
     arrays sampled with the recording (averaged like the signals).  ``period``
-    overrides ``settings.period``.
+    overrides ``settings.period``.  ``dq_measured`` (M, n) is the measured
+    velocity, needed by ``derivative='measured'``.  Without averaging, the
+    result leaves out ``settings.trim`` seconds at each end (see
+    :class:`ProcessingSettings`); the whole series stays in ``result.full``.
     """
     s = settings or ProcessingSettings(average=False)
     if not isinstance(s, ProcessingSettings):
@@ -335,6 +401,11 @@ def process(t, q, tau, settings: ProcessingSettings | None = None, *, reference=
     if tau.shape != q.shape:
         raise ShapeError(f"expected tau of shape {q.shape} like q, got {tau.shape}")
     fs = _sample_rate(t)
+    if s.derivative == "measured":
+        if dq_measured is None:
+            raise InputError("derivative='measured' needs the measured velocities (the recording's dq); "
+                             "this recording has none: use derivative='numerical'")
+        dq_measured = _as_signal(dq_measured, "dq", t.size)
     q_spread = tau_spread = None
     n_periods = 1
     T = s.period if period is None else float(period)
@@ -346,12 +417,16 @@ def process(t, q, tau, settings: ProcessingSettings | None = None, *, reference=
         at = period_average(t, tau, T, skip=s.skip_periods)
         if ref_arrays:
             reference = tuple(period_average(t, r, T, skip=s.skip_periods).mean for r in reference)
+        if dq_measured is not None:
+            dq_measured = period_average(t, dq_measured, T, skip=s.skip_periods).mean
         t, q, tau = aq.t, aq.mean, at.mean
         q_spread, tau_spread, n_periods = aq.std, at.std, aq.n_periods
     periodic = bool(s.average)
     if s.cutoff_hz is not None:
         if s.filter_position:
             q = lowpass(q, fs, s.cutoff_hz, s.filter_order, periodic=periodic)
+            if dq_measured is not None:
+                dq_measured = lowpass(dq_measured, fs, s.cutoff_hz, s.filter_order, periodic=periodic)
         if s.filter_torque:
             tau = lowpass(tau, fs, s.cutoff_hz, s.filter_order, periodic=periodic)
     if s.derivative == "reference":
@@ -360,6 +435,10 @@ def process(t, q, tau, settings: ProcessingSettings | None = None, *, reference=
             raise ShapeError(f"the reference has {dq.shape[1]} joints, the recording {q.shape[1]}")
     elif s.derivative == "fft":
         dq, ddq = differentiate_fft(q, T)
+    elif s.derivative == "measured":
+        dq = dq_measured
+        ddq, _ = differentiate_numerical(dq, 1.0 / fs, window=s.savgol_window, order=s.savgol_order,
+                                         periodic=periodic)
     else:
         dq, ddq = differentiate_numerical(q, 1.0 / fs, window=s.savgol_window, order=s.savgol_order, periodic=periodic)
     f = int(s.decimate)
@@ -371,8 +450,16 @@ def process(t, q, tau, settings: ProcessingSettings | None = None, *, reference=
                 f"{s.cutoff_hz} Hz: the signal would alias; lower cutoff_hz or the decimation factor"
             )
         t, q, dq, ddq, tau, q_spread, tau_spread = decimate(f, t, q, dq, ddq, tau, q_spread, tau_spread)
-    return ProcessedData(t=t, q=q, dq=dq, ddq=ddq, tau=tau, settings=s, n_periods=n_periods,
-                         q_spread=q_spread, tau_spread=tau_spread)
+    trim = 0.0 if periodic else (edge_time(s, fs) if s.trim is None else float(s.trim))
+    out = ProcessedData(t=t, q=q, dq=dq, ddq=ddq, tau=tau, settings=s, n_periods=n_periods,
+                        q_spread=q_spread, tau_spread=tau_spread, trimmed=trim)
+    if trim > 0:
+        k = int(np.ceil(trim * fs / f - 1e-9))
+        if t.size - 2 * k < 2:
+            raise RecordingError(f"the recording lasts {t.size * f / fs:.6g} s; trimming {trim:.3g} s at each end "
+                                 "(filter settling and derivative edges) leaves nothing; set trim=0 to keep them")
+        out = out._slice(k, t.size - k)
+    return out
 
 
 def process_recording(recording, settings: ProcessingSettings | None = None, *, reference=None) -> ProcessedData:
@@ -406,7 +493,15 @@ def process_recording(recording, settings: ProcessingSettings | None = None, *, 
     if s.derivative == "reference" and reference is None:
         raise InputError("derivative='reference' but the recording has no dq_ref/ddq_ref; "
                          "pass reference=trajectory or use derivative='numerical' or 'fft'")
-    out = process(t, q, tau, s, reference=reference, period=period)
+    dq_measured = getattr(recording, "dq", None) if s.derivative == "measured" else None
+    if s.derivative == "measured" and dq_measured is None:
+        raise InputError("derivative='measured' needs the recording's measured velocities dq; this recording has "
+                         "none (map a [dq] section when importing the log), use derivative='numerical'")
+    if dq_measured is not None and s.average and b is not None:
+        dq_measured = dq_measured[int(b[0]):int(b[-1])]
+    out = process(t, q, tau, s, reference=reference, period=period, dq_measured=dq_measured)
     if s.average and s.period is None:
         out.settings = ProcessingSettings.from_dict({**s.to_dict(), "period": float(period)})
+        if out.full is not None:
+            out.full.settings = out.settings
     return out
