@@ -49,7 +49,7 @@ from dynid_env.errors import RecordingError
 from dynid_env.experiment.recording import Recording, _check_table_finite, _read_table
 from dynid_env.json_safe import to_jsonable
 
-__all__ = ["load_foreign_csv", "check_units", "describe_import", "resample_uniform", "UNITS", "RESAMPLE_METHODS"]
+__all__ = ["load_foreign_csv", "load_mapping", "check_units", "describe_import", "resample_uniform", "UNITS", "RESAMPLE_METHODS"]
 
 #: unit name -> factor to SI (rad, rad/s, N*m, s), per quantity; "counts" needs counts_per_rev
 UNITS: dict[str, dict[str, float]] = {
@@ -79,7 +79,8 @@ RESAMPLE_METHODS = ("pchip", "linear")
 _RESAMPLE_KEYS = {"rate", "method", "stale"}
 
 
-def _load_mapping(mapping) -> dict:
+def load_mapping(mapping) -> dict:
+    """A column mapping as a dict: a dict passes, a ``.toml`` / ``.json`` file is read."""
     if isinstance(mapping, dict):
         return mapping
     path = Path(os.fspath(mapping))
@@ -242,7 +243,7 @@ def load_foreign_csv(path, mapping, *, sampling_tolerance: float | None = None, 
         :class:`~dynid_env.errors.NonFiniteError` for NaN/empty cells.
     """
     path = Path(path)
-    spec = _load_mapping(mapping)
+    spec = load_mapping(mapping)
     _check_mapping_keys(spec)
     for needed in ("time", "q"):
         if needed not in spec:
@@ -423,8 +424,10 @@ def check_units(recording: Recording, robot, *, position_margin: float = 0.1, ra
                 rng = f"range [{lim.lower[j]:.3g}, {lim.upper[j]:.3g}]"
             else:
                 rng = f"limit {hi[j] / rate_factor:.3g} {si} (x{rate_factor:g} accepted)"
-            fits = [u for u, f in UNITS[_SECTIONS[section][1]].items() if u in alternatives
-                    and lo[j] <= xj.min() * f and xj.max() * f <= hi[j]]
+            table = UNITS[_SECTIONS[section][1]]
+            # the mildest conversion that fits is the likeliest mistake (deg before mrad)
+            fits = sorted((u for u in alternatives if lo[j] <= xj.min() * table[u] and xj.max() * table[u] <= hi[j]),
+                          key=lambda u: -table[u])
             if fits:
                 hint = f"is it in {alternatives[fits[0]]}? set unit = '{fits[0]}' in [{section}]"
             else:
