@@ -36,36 +36,47 @@ __all__ = ["autocorrelation_robust_cov", "DEFAULT_BANDWIDTH_S"]
 DEFAULT_BANDWIDTH_S = 0.3
 
 
-def autocorrelation_robust_cov(Y, residuals, sigma2, bandwidth: int) -> np.ndarray:
-    """Newey-West covariance of a weighted least-squares estimate (see the module docstring).
+def autocorrelation_robust_cov(W, residuals, *, n_dof: int, bandwidth: int, weights=None,
+                               segments=None) -> np.ndarray:
+    """Newey-West covariance of a (weighted) least-squares estimate (see the module docstring).
 
     Parameters
     ----------
-    Y : (M, n_dof, N) regressor of the samples the estimate was fitted on, in time order;
-        or a list of such arrays, one per recording (the kernel does not reach across them).
-    residuals : (M, n_dof) torque residuals of that fit (a list like ``Y``).
-    sigma2 : (n_dof,) per-joint variances that weighted the fit (only their ratios matter).
+    W : (M * n_dof, N) stacked observation matrix the estimate was fitted on, sample-major
+        (row ``k * n_dof + j`` = sample ``k``, joint ``j``), samples in time order.
+    residuals : (M * n_dof,) ``tau - W theta``.
+    n_dof : joints per sample.
     bandwidth : Bartlett kernel half-width ``L`` in samples (>= 0; 0 gives the
         heteroscedasticity-robust sandwich of independent samples).
+    weights : (M * n_dof,) row weights of the fit (``1 / Sigma``), None for ordinary least squares.
+    segments : sample counts of consecutive recordings (the kernel does not reach across them);
+        None = one recording.
     """
-    Ys = list(Y) if isinstance(Y, (list, tuple)) else [Y]
-    rs = list(residuals) if isinstance(residuals, (list, tuple)) else [residuals]
+    W = np.asarray(W, dtype=float)
+    r = np.asarray(residuals, dtype=float)
     L = int(bandwidth)
     if L < 0:
         raise InputError(f"bandwidth must be >= 0 samples, got {bandwidth!r}")
-    if len(Ys) != len(rs) or not Ys:
-        raise InputError(f"expected one residual array per regressor array, got {len(Ys)} and {len(rs)}")
+    if W.ndim != 2 or r.shape != (W.shape[0],) or W.shape[0] % int(n_dof):
+        raise InputError(f"expected W of shape (M * {n_dof}, N) and residuals (M * {n_dof},), got {W.shape} "
+                         f"and {r.shape}")
+    w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != r.shape:
+        raise InputError(f"expected one weight per row, shape {r.shape}, got {w.shape}")
+    m = W.shape[0] // int(n_dof)
+    segments = [m] if segments is None else [int(x) for x in segments]
+    if sum(segments) != m:
+        raise InputError(f"segments {segments} add up to {sum(segments)} samples, W holds {m}")
+    Wn = W.reshape(m, int(n_dof), -1)
+    A = (W * w[:, None]).T @ W
+    G = np.einsum("kjp,kj->kp", Wn, (w * r).reshape(m, int(n_dof)))  # the score of each sample
     kernel = 1.0 - np.abs(np.arange(-L, L + 1)) / (L + 1)
-    A = S = 0.0
-    for Yi, ri in zip(Ys, rs):
-        Yi, ri = np.asarray(Yi, dtype=float), np.asarray(ri, dtype=float)
-        if Yi.ndim != 3 or ri.shape != Yi.shape[:2]:
-            raise InputError(f"expected Y of shape (M, n_dof, N) and residuals (M, n_dof), got {Yi.shape} and "
-                             f"{ri.shape}")
-        w = 1.0 / np.broadcast_to(np.asarray(sigma2, dtype=float), (Yi.shape[1],))
-        A = A + np.einsum("kjp,j,kjq->pq", Yi, w, Yi)
-        G = np.einsum("kjp,j,kj->kp", Yi, w, ri)
-        S = S + G.T @ ss.fftconvolve(G, kernel[:, None], mode="same", axes=0)
+    S = np.zeros_like(A)
+    start = 0
+    for size in segments:
+        Gi = G[start:start + size]
+        S += Gi.T @ ss.fftconvolve(Gi, kernel[:, None], mode="same", axes=0)
+        start += size
     S = 0.5 * (S + S.T)
     A_inv = np.linalg.pinv(A, hermitian=True)
     return A_inv @ S @ A_inv

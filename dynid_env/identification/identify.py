@@ -37,9 +37,43 @@ from dynid_env.paper_setup import ROBOT as PAPER_ROBOT, is_paper_robot
 from dynid_env.processing.pipeline import ProcessedData, ProcessingSettings, process_recording
 
 __all__ = ["IdentificationResult", "identify", "build_data", "resolve_model", "expand_sigma", "MODEL_KINDS",
-           "RESULT_FORMAT", "ModelSpec", "default_model_kind", "nonnegative_names"]
+           "RESULT_FORMAT", "ModelSpec", "default_model_kind", "nonnegative_names", "FRICTION_TERMS",
+           "DEFAULT_FRICTION", "parse_friction", "friction_of", "COVARIANCES"]
 
 RESULT_FORMAT = "dynid-env/identification-result"
+#: the friction terms a model can have per joint: FV*dq, FC*sgn(dq), OFF (a constant Coulomb offset)
+FRICTION_TERMS = ("viscous", "coulomb", "offset")
+DEFAULT_FRICTION = ("viscous", "coulomb")
+#: covariance of the estimate: the estimator's (white residuals) or autocorrelation-robust (Newey-West)
+COVARIANCES = ("estimator", "robust")
+
+
+def parse_friction(friction) -> tuple[str, ...]:
+    """``"viscous,coulomb,offset"`` or a sequence -> the friction terms in canonical order.
+
+    Viscous and Coulomb friction are part of every model's standard parameters (``FV``, ``FC``);
+    ``offset`` adds the per-joint constant ``OFF`` (a Coulomb offset, the sensor's bias).
+    """
+    import difflib
+
+    words = [w.strip() for w in (friction.split(",") if isinstance(friction, str) else friction) if w.strip()]
+    for w in words:
+        if w not in FRICTION_TERMS:
+            close = difflib.get_close_matches(w, FRICTION_TERMS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise InputError(f"unknown friction term {w!r}{hint} (known: {', '.join(FRICTION_TERMS)})")
+    missing = [w for w in DEFAULT_FRICTION if w not in words]
+    if missing:
+        raise InputError(f"the friction model always has {' and '.join(DEFAULT_FRICTION)} terms (FV, FC); "
+                         f"got {','.join(words) or 'none'}: add {','.join(missing)} (an unexcited term is "
+                         "estimated near 0)")
+    return tuple(w for w in FRICTION_TERMS if w in words)
+
+
+def friction_of(model) -> tuple[str, ...]:
+    """The friction terms of ``model`` (a RobotModel, or a model wrapping one in ``.model``)."""
+    robot = model if hasattr(model, "coulomb_offset") else getattr(model, "model", None)
+    return DEFAULT_FRICTION + (("offset",) if getattr(robot, "coulomb_offset", False) else ())
 
 
 def default_model_kind(robot: str) -> str:
@@ -47,9 +81,12 @@ def default_model_kind(robot: str) -> str:
     return "paper" if is_paper_robot(robot) else "base"
 
 
-def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: str | None = None) -> LinearModel:
+def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: str | None = None,
+                  friction=DEFAULT_FRICTION) -> LinearModel:
     """The linear model to identify: ``kind`` = ``"paper"`` (planar2's 9 parameters, paper §4.1),
     ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks).
+    ``friction`` (:func:`parse_friction`) adds the Coulomb offset ``OFF`` per joint with ``"offset"``;
+    a result records it (``model["friction"]``) so that validation rebuilds the same model.
 
     The model's ``spec`` is ``ModelSpec(robot, kind, tip_link)`` and its ``theta`` the robot's
     nominal (URDF) parameters in that parameter set: the truth of a simulation.
@@ -57,7 +94,11 @@ def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: st
     from dynid_env.model.robots import load_robot
 
     spec = ModelSpec(robot=str(robot), kind=kind, tip_link=tip_link)  # checks kind
-    robot_model = load_robot(robot, tip_link=tip_link)
+    terms = parse_friction(friction)
+    robot_model = load_robot(robot, tip_link=tip_link, coulomb_offset="offset" in terms)
+    if kind == "paper" and "offset" in terms:
+        raise InputError("the paper's 9 parameters have no Coulomb offset; use kind='base' with friction "
+                         "'viscous,coulomb,offset'")
     if kind == "paper":
         from dynid_env.model.planar2_paper import Planar2PaperModel
 
@@ -120,8 +161,9 @@ def build_data(model, processed, sigma2=None) -> IdentificationData:
         t_parts.append(p.t - p.t[0] + offset)
         offset = t_parts[-1][-1] + dt
     t = np.concatenate(t_parts)
-    # Each recording's regressor gets the low-pass its torque got (parallel filtering).
-    Y = np.concatenate([p.filter_like_torque(model.regressor(p.q, p.dq, p.ddq)) for p in items], axis=0)
+    # Each recording's regressor gets the low-pass its torque got (parallel filtering), over the
+    # whole processed series of a window, so that no window edge is filtered.
+    Y = np.concatenate([p.filtered_regressor(model) for p in items], axis=0)
     m = q.shape[0]
     # Physical-consistency structure (links, base map, URDF prior) for estimators that use it (issue 13).
     from dynid_env.model.consistency import standard_structure
@@ -245,7 +287,8 @@ def _estimator_class(estimator, host):
 
 
 def identify(recordings, model, settings: ProcessingSettings | None = None, estimator="wls", *, sigma2=None,
-             estimator_options: dict | None = None, host=None, reference=None) -> IdentificationResult:
+             estimator_options: dict | None = None, host=None, reference=None, window=None,
+             covariance: str = "estimator", bandwidth: float | None = None) -> IdentificationResult:
     """Identify ``model``'s parameters from one or more recordings.
 
     Parameters
@@ -261,6 +304,19 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
         When averaging ``K`` periods, pass the raw-sample variances: they are divided by ``K`` here.
     estimator_options : dict, optional
         Hyperparameters of the estimator.
+    window : (start, end) in s, optional
+        Fit only the samples with ``start <= t < end`` (either may be None).  Each
+        recording is processed whole first and then sliced
+        (:meth:`~dynid_env.processing.pipeline.ProcessedData.window`), so no window
+        edge is filtered or differentiated; the spans used are in ``extras["windows"]``.
+    covariance : {"estimator", "robust"}
+        ``"robust"`` replaces the estimator's covariance (white residuals) by the
+        autocorrelation-robust one of
+        :func:`~dynid_env.identification.autocorrelation.autocorrelation_robust_cov`
+        (``ols`` and ``wls`` only), the honest one for filtered logs and unmodelled ripple.
+    bandwidth : float, optional
+        Its Bartlett bandwidth in s (default
+        :data:`~dynid_env.identification.autocorrelation.DEFAULT_BANDWIDTH_S`).
 
     Returns
     -------
@@ -271,6 +327,12 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
         settings = ProcessingSettings(average=False, cutoff_hz=None)
     processed = [r if isinstance(r, ProcessedData) else process_recording(r, settings, reference=reference)
                  for r in items]
+    if covariance not in COVARIANCES:
+        raise InputError(f"covariance must be one of {COVARIANCES}, got {covariance!r}")
+    if window is not None:
+        if any(p.settings.average for p in processed):
+            raise InputError("a time window needs recordings processed without period averaging (average=False)")
+        processed = [p.window(*window) for p in processed]
     n_periods = min(p.n_periods for p in processed)
     s2 = None
     if sigma2 is not None:
@@ -301,17 +363,56 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
     for attr in ("run_time_", "active_constraints_", "status_"):
         if hasattr(est, attr):
             extras[attr.rstrip("_")] = getattr(est, attr)
+    if not processed[0].settings.average:
+        extras["windows"] = {"spans": [list(p.span) for p in processed], "trimmed": processed[0].trimmed}
+    cov, rel_std = est.cov_, est.rel_std_
+    if covariance == "robust":
+        cov = _robust_cov(cls.name, est, data, processed, bandwidth)
+        with np.errstate(divide="ignore"):
+            rel_std = 100.0 * np.sqrt(np.clip(np.diag(cov), 0, None)) / np.abs(est.theta_)
+        extras["covariance"] = {"kind": "robust", "bandwidth_s": float(_bandwidth_s(bandwidth)),
+                                "std_estimator": np.sqrt(np.clip(np.diag(est.cov_), 0, None)).tolist()}
     return IdentificationResult(
         estimator=cls.name, estimator_options=options, param_names=list(data.param_names), theta=est.theta_,
-        cov=est.cov_, rel_std=est.rel_std_, sigma2=est.sigma2_, processing=processed[0].settings,
+        cov=cov, rel_std=rel_std, sigma2=est.sigma2_, processing=processed[0].settings,
         model=_spec_dict(model), sigma2_assumed=s2, n_samples=data.n_samples,
         n_periods=n_periods, truth=_own_theta(model), extras=extras,
     )
 
 
+def _bandwidth_s(bandwidth) -> float:
+    from dynid_env.identification.autocorrelation import DEFAULT_BANDWIDTH_S
+
+    return DEFAULT_BANDWIDTH_S if bandwidth is None else float(bandwidth)
+
+
+def _robust_cov(name: str, est, data, processed, bandwidth) -> np.ndarray:
+    from dynid_env.identification.autocorrelation import autocorrelation_robust_cov
+
+    if name not in ("ols", "wls"):
+        raise InputError(f"covariance='robust' is for the least-squares estimators ols and wls, not {name!r}")
+    weights = None
+    if name == "wls":
+        sig = data.Sigma if data.Sigma is not None else np.tile(est.sigma2_, data.n_samples)
+        if np.ndim(sig) != 1:
+            raise InputError("covariance='robust' needs per-row noise variances, not a full Sigma matrix")
+        weights = 1.0 / np.asarray(sig, dtype=float)
+    dt = float(np.mean(np.diff(processed[0].t)))
+    residuals = np.asarray(data.tau) - np.asarray(data.W) @ est.theta_
+    return autocorrelation_robust_cov(data.W, residuals, n_dof=data.n_dof, weights=weights,
+                                      bandwidth=int(round(_bandwidth_s(bandwidth) / dt)),
+                                      segments=[p.n_samples for p in processed])
+
+
 def _spec_dict(model) -> dict:
     spec = getattr(model, "spec", None)  # a model outside the LinearModel contract has none
-    return {} if spec is None else spec.to_dict()
+    if spec is None:
+        return {}
+    d = spec.to_dict()
+    terms = friction_of(model)
+    if terms != DEFAULT_FRICTION:  # results of the default model stay as they were
+        d["friction"] = list(terms)
+    return d
 
 
 def _own_theta(model):

@@ -7,7 +7,15 @@ and the per-joint RMS of the residual
 .. math:: \mathrm{RMS}_j = \sqrt{\tfrac1M \sum_k (\tau_{m,j}(k) - \hat\tau_j(k))^2}
 
 measures what the model leaves unexplained.  On raw samples of a perfect
-model that is the torque-sensor noise std.
+model that is the torque-sensor noise std.  The relative error
+:math:`\|r\| / \|\tau_m\|`, overall and per joint, compares arms and joints
+of different torque scales.
+
+A real log has no reference trajectory: :func:`log_validation_settings` takes
+velocities and accelerations from the identification's own processing (filtered
+position, or the measured velocity) and compares the raw or the filtered torque.
+A window of the recording (``window=(start, end)``) is sliced from the log
+processed whole, so its edges carry no filter transient.
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ from dynid_env.errors import InputError
 from dynid_env.figures import finish_figure
 from dynid_env.processing.pipeline import ProcessedData, ProcessingSettings, process_recording
 
-__all__ = ["ValidationResult", "validate_model", "validation_settings", "plot_torques"]
+__all__ = ["ValidationResult", "validate_model", "validation_settings", "log_validation_settings", "plot_torques"]
 
 
 def validation_settings(period: float | None = None) -> ProcessingSettings:
@@ -28,9 +36,19 @@ def validation_settings(period: float | None = None) -> ProcessingSettings:
     return ProcessingSettings(period=period, average=False, cutoff_hz=None, derivative="reference")
 
 
+def log_validation_settings(identification: ProcessingSettings, *, raw: bool = True) -> ProcessingSettings:
+    """For a recording without a reference: the identification's processing without averaging;
+    ``raw=True`` leaves the torque (and so the prediction) unfiltered, the kinematics as identified."""
+    d = dict(identification.to_dict(), average=False, skip_periods=0, period=None)
+    if raw:
+        d["filter_torque"] = False
+    return ProcessingSettings.from_dict(d)
+
+
 @dataclass
 class ValidationResult:
-    """``rms`` (n_dof,) in N m; ``t`` (M,), ``q``, ``tau``, ``tau_pred``, ``residuals`` (M, n_dof)."""
+    """``rms`` (n_dof,) in N m; ``t`` (M,), ``q``, ``tau``, ``tau_pred``, ``residuals`` (M, n_dof);
+    ``span`` the window validated, ``(t_first, t_last + dt)`` in s."""
 
     rms: np.ndarray
     t: np.ndarray
@@ -39,19 +57,35 @@ class ValidationResult:
     tau_pred: np.ndarray
     residuals: np.ndarray
     processing: ProcessingSettings
+    span: tuple[float, float] | None = None
+
+    @property
+    def relative_error(self) -> float:
+        """``||r|| / ||tau||`` over every joint and sample."""
+        return float(np.linalg.norm(self.residuals) / np.linalg.norm(self.tau))
+
+    @property
+    def relative_error_per_joint(self) -> np.ndarray:
+        """``||r_j|| / ||tau_j||`` per joint (n_dof,)."""
+        return np.linalg.norm(self.residuals, axis=0) / np.linalg.norm(self.tau, axis=0)
 
     def table(self, label: str = "validation") -> str:
-        rows = [f"| joint | RMS {label} (N m) |", "|---|---:|"]
-        rows += [f"| joint{j + 1} | {r:.4g} |" for j, r in enumerate(self.rms)]
+        rel = self.relative_error_per_joint
+        rows = [f"| joint | RMS {label} (N m) | relative error (%) |", "|---|---:|---:|"]
+        rows += [f"| joint{j + 1} | {r:.4g} | {100 * e:.3g} |" for j, (r, e) in enumerate(zip(self.rms, rel))]
+        rows.append(f"| all | {float(np.sqrt(np.mean(self.residuals ** 2))):.4g} | {100 * self.relative_error:.3g} |")
         return "\n".join(rows)
 
     def to_dict(self) -> dict:
         return {"rms": [float(x) for x in self.rms], "n_samples": int(self.t.size),
+                "relative_error": self.relative_error,
+                "relative_error_per_joint": [float(x) for x in self.relative_error_per_joint],
+                "window": None if self.span is None else [float(x) for x in self.span],
                 "processing": self.processing.to_dict()}
 
 
 def validate_model(model, theta, recording, settings: ProcessingSettings | None = None, *,
-                   reference=None) -> ValidationResult:
+                   reference=None, window=None) -> ValidationResult:
     """Predict the torques of ``recording`` with ``theta`` and report the RMS residual per joint.
 
     Parameters
@@ -59,17 +93,22 @@ def validate_model(model, theta, recording, settings: ProcessingSettings | None 
     model : linear model whose ``param_names`` match ``theta``
     theta : (N,) identified parameters
     recording : Recording or ProcessedData (processed with ``settings``, default :func:`validation_settings`)
+    window : (start, end) in s, optional: validate on the samples with ``start <= t < end`` only,
+        sliced from the recording processed whole.
     """
     theta = np.asarray(theta, dtype=float)
     if theta.shape != (len(model.param_names),):
         raise InputError(f"expected theta of shape ({len(model.param_names)},) for {model.param_names}, got {theta.shape}")
     p = recording if isinstance(recording, ProcessedData) else process_recording(
         recording, settings or validation_settings(), reference=reference)
-    # A filtered measured torque is compared with an equally filtered prediction.
-    pred = p.filter_like_torque(model.regressor(p.q, p.dq, p.ddq)) @ theta
+    if window is not None:
+        p = p.window(*window)
+    # A filtered measured torque is compared with an equally filtered prediction (filtered over the
+    # whole processed series, then sliced).
+    pred = p.filtered_regressor(model) @ theta
     r = p.tau - pred
     return ValidationResult(rms=np.sqrt(np.mean(r**2, axis=0)), t=p.t, q=p.q, tau=p.tau, tau_pred=pred, residuals=r,
-                            processing=p.settings)
+                            processing=p.settings, span=p.span)
 
 
 def plot_torques(v: ValidationResult, path, *, title: str = "Measured, predicted and residual torques",
