@@ -10,6 +10,7 @@ from pathlib import Path
 
 from dynid_env import paper_setup
 from dynid_env.cli._common import add_noise_options, add_output_option, add_robot_options, noise_variances
+from dynid_env.cli._log_options import add_log_options
 
 
 def parse_options(items) -> dict:
@@ -39,20 +40,27 @@ def add_processing_arguments(p) -> None:
     g.add_argument("--no-filter-torque", action="store_true", help="filter the position only")
     g.add_argument("--no-parallel-filter", action="store_true",
                    help="do not give the regressor columns the torque's low-pass (biases Coulomb terms)")
-    g.add_argument("--derivative", choices=("reference", "numerical", "fft"), default="reference",
-                   help="velocity/acceleration source [reference]")
+    g.add_argument("--derivative", choices=("auto", "reference", "numerical", "fft", "measured"), default="auto",
+                   help="velocity/acceleration source: the reference trajectory's, numerical derivatives of the "
+                        "filtered position, FFT of the averaged period, or the measured dq and its derivative; "
+                        "auto = reference if the recordings have one, else measured if they have dq, else "
+                        "numerical [auto]")
     g.add_argument("--savgol-window", type=int, help="Savitzky-Golay window for --derivative numerical")
     g.add_argument("--decimate", type=int, default=1, help="keep every n-th sample after filtering [1]")
 
 
-def settings_from_args(args):
+def settings_from_args(args, average: bool | None = None, derivative: str | None = None):
+    """The :class:`ProcessingSettings` the options say; ``average``/``derivative`` as resolved for
+    the recordings (:func:`dynid_env.cli._log_options.auto_processing`), else from the options."""
     from dynid_env.processing.pipeline import ProcessingSettings
 
-    average = not args.no_average
+    average = (not args.no_average) if average is None else average
+    derivative = derivative or ("reference" if args.derivative == "auto" else args.derivative)
     return ProcessingSettings(period=args.period, average=average, skip_periods=args.skip_periods if average else 0,
-                              filter_order=args.order, cutoff_hz=args.cutoff or None, derivative=args.derivative,
+                              filter_order=args.order, cutoff_hz=args.cutoff or None, derivative=derivative,
                               filter_torque=not args.no_filter_torque, filter_regressor=not args.no_parallel_filter,
-                              savgol_window=args.savgol_window, decimate=args.decimate)
+                              savgol_window=args.savgol_window, decimate=args.decimate,
+                              trim=getattr(args, "trim", None))
 
 
 def register(sub) -> None:
@@ -75,6 +83,7 @@ def register(sub) -> None:
     noise.add_argument("--noise-from", metavar="RECORDING",
                        help="estimate the variances by an LS fit on this (random-trajectory) recording (paper 4.2)")
     add_processing_arguments(p)
+    add_log_options(p)
     add_output_option(p, "result.json", "result JSON path [result.json]")
     p.add_argument("--plots", metavar="DIR", help="write fit.png (and noise.png with --noise-from) here")
     p.add_argument("--json", action="store_true", help="print the result JSON instead of a table")
@@ -101,36 +110,61 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.identification.noise import characterise_noise, plot_noise
     from dynid_env.processing.pipeline import process_recording
     from dynid_env.experiment.recording import Recording
+    from dynid_env.cli._log_options import auto_processing, choose_windows, describe_trim
 
-    settings = settings_from_args(args)
     recs = [Recording.load(path) for path in args.recordings]
+    average, derivative, notes = auto_processing(args, recs)
+    settings = settings_from_args(args, average, derivative)
     recorded = recorded_robot(recs) if not args.robot else None
     robot = args.robot or (recorded[0] if recorded else paper_setup.ROBOT)
     tip_link = args.tip_link or (recorded[1] if recorded else None)
     kind = args.model if args.model != "auto" else default_model_kind(robot)
-    model = resolve_model(robot, kind, tip_link=tip_link)
+    model = resolve_model(robot, kind, tip_link=tip_link, friction=args.friction)
     sigma2 = noise_variances(args, model.n_dof, robot=robot)
     sigma2 = None if sigma2 is None else np.array(sigma2)
     nc = None
     if args.noise_from:
         nc = characterise_noise(Recording.load(args.noise_from), model)
         sigma2 = nc.sigma2
-    result = identify(recs, model, settings, args.estimator, sigma2=sigma2,
-                      estimator_options=parse_options(args.option))
+    processed = [process_recording(r, settings) for r in recs]  # each recording whole, once
+    train, test = (None, None) if average else choose_windows(args, [p.span for p in processed])
+    result = identify(processed, model, settings, args.estimator, sigma2=sigma2,
+                      estimator_options=parse_options(args.option), window=train, covariance=args.cov,
+                      bandwidth=args.bandwidth)
+    if "windows" in result.extras:
+        result.extras["windows"].update(train=None if train is None else list(train),
+                                        test=None if test is None else list(test),
+                                        recordings=[str(Path(r).resolve()) for r in args.recordings])
     if nc is not None:
         result.extras["noise_characterisation"] = nc.to_dict()
     path = result.save_json(args.out)
     if args.plots:
         out = Path(args.plots)
-        fit = validate_model(model, result.theta, process_recording(recs[0], result.processing))
+        fit = validate_model(model, result.theta, processed[0], window=train)
         plot_torques(fit, out / "fit.png", title=f"{result.estimator} fit on {Path(args.recordings[0]).name}")
         if nc is not None:
             plot_noise(nc, out / "noise.png")
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0
-    print(f"{result.estimator} on {len(recs)} recording(s) of {robot} ({kind} parameters), {result.n_samples} samples "
-          f"({result.n_periods} period(s) averaged); residual variances {np.round(result.sigma2, 5).tolist()}")
+    for note in notes:
+        print(note)
+    terms = result.model.get("friction")  # recorded only when it is not the default viscous,coulomb
+    print(f"{result.estimator} on {len(recs)} recording(s) of {robot} ({kind} parameters"
+          f"{', friction ' + ','.join(terms) if terms else ''}), {result.n_samples} samples "
+          f"({f'{result.n_periods} period(s) averaged' if settings.average else 'not averaged'}); residual variances "
+          f"{np.round(result.sigma2, 5).tolist()}")
+    if "windows" in result.extras:
+        w = result.extras["windows"]
+        fs = 1.0 / float(np.mean(np.diff(processed[0].t)))
+        print(describe_trim(settings, fs, w["trimmed"]))
+        spans = "; ".join(f"[{a:.6g}, {b:.6g}) s" for a, b in w["spans"])
+        print(f"fitted on {spans}" + ("" if test is None else
+              f"; held out [{'' if test[0] is None else f'{test[0]:.6g}'}, "
+              f"{'' if test[1] is None else f'{test[1]:.6g}'}) s: `dynid validate {args.out} {args.recordings[0]}` "
+              "uses it"))
+    if args.cov == "robust":
+        print(f"covariance: autocorrelation-robust (Newey-West, bandwidth {result.extras['covariance']['bandwidth_s']:g} s)")
     if "tau_period_spread" in result.extras:
         print(f"per-period spread (std over periods): torque {np.round(result.extras['tau_period_spread'], 4).tolist()} "
               f"N m, position {np.format_float_scientific(max(result.extras['q_period_spread']), 2)} rad (max)")

@@ -1,4 +1,5 @@
-"""``dynid validate``: an identification result + another recording -> RMS per joint and torque plots."""
+"""``dynid validate``: an identification result + another recording (or a held-out window of the same one)
+-> RMS and relative error per joint, and torque plots."""
 
 from __future__ import annotations
 
@@ -26,6 +27,9 @@ def register(sub) -> None:
     add_output_option(p, None, "also write the validation JSON (RMS per joint, residuals) to this file")
     p.add_argument("--processed", action="store_true",
                    help="validate on data processed like the identification (averaged, filtered) instead of raw samples")
+    p.add_argument("--window", metavar="START:END",
+                   help="validate on this time window of the recording (s) [the result's held-out window when the "
+                        "recording is the one it was identified on, else the whole recording]")
     p.add_argument("--plots", metavar="DIR", help="write validation.png here")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
@@ -36,6 +40,11 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.identification.identify import IdentificationResult, resolve_model
     from dynid_env.validation.torque_validation import plot_torques, validate_model, validation_settings
     from dynid_env.experiment.recording import Recording
+    from dynid_env.cli._log_options import same_file
+    from dynid_env.identification.identify import DEFAULT_FRICTION
+    from dynid_env.processing.pipeline import process_recording
+    from dynid_env.processing.windows import parse_window
+    from dynid_env.validation.torque_validation import log_validation_settings
 
     result = IdentificationResult.load_json(args.result)
     spec = result.model or {}
@@ -43,23 +52,45 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.result} does not say which model it identified (no 'model' entry)")
     robot = args.robot or spec["robot"]
     tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
-    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link)
+    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link,
+                          friction=spec.get("friction", DEFAULT_FRICTION))
     if list(model.param_names) != list(result.param_names):
         where = f"-r/--robot {args.robot!r}" if args.robot else "the model"
         raise InputError(f"the result's parameters {result.param_names} do not match those of {where}: "
                          f"{model.param_names}")
     rec = Recording.load(args.recording)
-    settings = result.processing if args.processed else validation_settings()
-    v = validate_model(model, result.theta, rec, settings)
-    if args.plots:
+    windows = result.extras.get("windows") or {}
+    window, why = parse_window(args.window), "--window"
+    if window is None and windows.get("test") and any(same_file(args.recording, r)
+                                                       for r in windows.get("recordings", [])):
+        window, why = tuple(windows["test"]), f"the held-out window of {Path(args.result).name}"
+    if rec.ddq_ref is not None and result.processing.derivative == "reference" and window is None:
+        # a designed experiment: raw samples with the reference's derivatives (paper Table 6)
+        settings = result.processing if args.processed else validation_settings()
+        runs = [("processed" if args.processed else "raw", validate_model(model, result.theta, rec, settings))]
+    else:
+        # a log: its kinematics processed as for the identification, whole, then the window sliced
+        kinds = ("processed",) if args.processed else ("raw", "processed")
+        runs = [(k, validate_model(model, result.theta,
+                                   process_recording(rec, log_validation_settings(result.processing, raw=k == "raw")),
+                                   window=window)) for k in kinds]
+    v = runs[0][1]
+    if args.plots:  # the first run: raw torque unless --processed (one figure: plotting is the slow part)
         plot_torques(v, Path(args.plots) / "validation.png", show_position=True,
-                     title=f"Validation on {Path(args.recording).name}")
-    doc = {"rms": v.rms.tolist(), "joints": rec.joint_names, **v.to_dict()}
+                     title=f"Validation on {Path(args.recording).name}, {runs[0][0]} torque, "
+                           f"t in [{v.span[0]:.4g}, {v.span[1]:.4g}) s")
+    doc = {"rms": v.rms.tolist(), "joints": rec.joint_names, **v.to_dict(),
+           "runs": {k: vk.to_dict() for k, vk in runs}}
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(doc, indent=2))
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0
-    print(v.table("raw" if not args.processed else "processed"))
+    a, b = v.span
+    print(f"window [{a:.6g}, {b:.6g}) s of {Path(args.recording).name}, {v.t.size} samples"
+          + ("" if window is None else f" ({why})"))
+    for k, vk in runs:
+        print(vk.table(k))
+        print(f"{k}: relative error ||r||/||tau|| = {100 * vk.relative_error:.3g} %")
     return 0
