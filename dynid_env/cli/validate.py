@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
                                    window=window)) for k in kinds]
     v = runs[0][1]
     if args.plots:  # the first run: raw torque unless --processed (one figure: plotting is the slow part)
-        plot_torques(v, Path(args.plots) / "validation.png", show_position=True,
+        plot_torques(v, Path(args.plots) / "validation.png", show_position=window is None,
                      title=f"Validation on {Path(args.recording).name}, {runs[0][0]} torque, "
                            f"t in [{v.span[0]:.4g}, {v.span[1]:.4g}) s")
     doc = {"rms": v.rms.tolist(), "joints": rec.joint_names, **v.to_dict(),
