@@ -100,14 +100,17 @@ def main() -> None:
 
     # hand-split: each part filtered and differentiated on its own, cut edges kept (trim=0) or trimmed
     k = int(np.searchsorted(rec.t, cut))
-    for label, trim in (("halves processed by hand, cut edges kept", 0.0),
-                        ("separate recordings, ends trimmed by the settling time", None)):
-        s = ProcessingSettings(average=False, derivative="measured", trim=trim, decimate=DECIMATE)
-        parts = [process(rec.t[lo:hi], rec.q[lo:hi], rec.tau_measured[lo:hi], s, dq_measured=rec.dq[lo:hi])
+    for label, trim, der in (("halves processed by hand, cut edges kept", 0.0, "measured"),
+                             ("the same with numerical derivatives of q", 0.0, "numerical"),
+                             ("separate recordings, ends trimmed by the settling time", None, "measured")):
+        s = ProcessingSettings(average=False, derivative=der, trim=trim, decimate=DECIMATE)
+        parts = [process(rec.t[lo:hi], rec.q[lo:hi], rec.tau_measured[lo:hi], s,
+                         dq_measured=rec.dq[lo:hi] if der == "measured" else None)
                  for lo, hi in ((0, k), (k, rec.n_samples))]
         fit = identify(parts[0], model, s, "wls")
         raw = ProcessingSettings.from_dict(dict(s.to_dict(), filter_torque=False))
-        test = process(rec.t[k:], rec.q[k:], rec.tau_measured[k:], raw, dq_measured=rec.dq[k:])
+        test = process(rec.t[k:], rec.q[k:], rec.tau_measured[k:], raw,
+                       dq_measured=rec.dq[k:] if der == "measured" else None)
         v = validate_model(model, fit.theta, test)
         print(f"  {label}: raw {100 * v.relative_error:.4g} %, max |r| {np.abs(v.residuals).max():.3g} N m "
               f"(whole log processed once, sliced: {100 * errs['raw']:.4g} %, max |r| "

@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
           f"{np.round(result.sigma2, 5).tolist()}")
     if "windows" in result.extras:
         w = result.extras["windows"]
-        fs = 1.0 / float(np.mean(np.diff(processed[0].t)))
+        fs = settings.decimate / float(np.mean(np.diff(processed[0].t)))  # the rate the filter ran at
         print(describe_trim(settings, fs, w["trimmed"]))
         spans = "; ".join(f"[{a:.6g}, {b:.6g}) s" for a, b in w["spans"])
         print(f"fitted on {spans}" + ("" if test is None else
