@@ -119,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
     robot = args.robot or (recorded[0] if recorded else paper_setup.ROBOT)
     tip_link = args.tip_link or (recorded[1] if recorded else None)
     kind = args.model if args.model != "auto" else default_model_kind(robot)
+    if args.model == "auto" and kind == "paper" and "offset" in args.friction:
+        kind = "base"  # the paper's 9 parameters have no offset term
     model = resolve_model(robot, kind, tip_link=tip_link, friction=args.friction)
     sigma2 = noise_variances(args, model.n_dof, robot=robot)
     sigma2 = None if sigma2 is None else np.array(sigma2)

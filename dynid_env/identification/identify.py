@@ -325,13 +325,14 @@ def identify(recordings, model, settings: ProcessingSettings | None = None, esti
     items = recordings if isinstance(recordings, (list, tuple)) else [recordings]
     if settings is None:
         settings = ProcessingSettings(average=False, cutoff_hz=None)
-    processed = [r if isinstance(r, ProcessedData) else process_recording(r, settings, reference=reference)
-                 for r in items]
     if covariance not in COVARIANCES:
         raise InputError(f"covariance must be one of {COVARIANCES}, got {covariance!r}")
+    if window is not None and any(r.settings.average if isinstance(r, ProcessedData) else settings.average
+                                  for r in items):
+        raise InputError("a time window needs recordings processed without period averaging (average=False)")
+    processed = [r if isinstance(r, ProcessedData) else process_recording(r, settings, reference=reference)
+                 for r in items]
     if window is not None:
-        if any(p.settings.average for p in processed):
-            raise InputError("a time window needs recordings processed without period averaging (average=False)")
         processed = [p.window(*window) for p in processed]
     n_periods = min(p.n_periods for p in processed)
     s2 = None
