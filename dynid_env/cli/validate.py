@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
                          f"{model.param_names}")
     rec = Recording.load(args.recording)
     windows = result.extras.get("windows") or {}
+    notes = []
     window, why = parse_window(args.window), "--window"
     if window is None and windows.get("test") and any(same_file(args.recording, r)
                                                        for r in windows.get("recordings", [])):
@@ -71,8 +72,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         # a log: its kinematics processed as for the identification, whole, then the window sliced
         kinds = ("processed",) if args.processed else ("raw", "processed")
+        derivative = None
+        if result.processing.derivative == "reference" and rec.ddq_ref is None:
+            derivative = "measured" if rec.dq is not None else "numerical"
+            notes.append(f"{Path(args.recording).name} has no reference trajectory: velocities from "
+                         f"{'its measured dq' if derivative == 'measured' else 'the filtered position'}")
         runs = [(k, validate_model(model, result.theta,
-                                   process_recording(rec, log_validation_settings(result.processing, raw=k == "raw")),
+                                   process_recording(rec, log_validation_settings(result.processing, raw=k == "raw",
+                                                                                  derivative=derivative)),
                                    window=window)) for k in kinds]
     v = runs[0][1]
     if args.plots:  # the first run: raw torque unless --processed (one figure: plotting is the slow part)
@@ -88,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(doc, indent=2))
         return 0
     a, b = v.span
+    for note in notes:
+        print(note)
     print(f"window [{a:.6g}, {b:.6g}) s of {Path(args.recording).name}, {v.t.size} samples"
           + ("" if window is None else f" ({why})"))
     for k, vk in runs:

@@ -36,10 +36,14 @@ def validation_settings(period: float | None = None) -> ProcessingSettings:
     return ProcessingSettings(period=period, average=False, cutoff_hz=None, derivative="reference")
 
 
-def log_validation_settings(identification: ProcessingSettings, *, raw: bool = True) -> ProcessingSettings:
+def log_validation_settings(identification: ProcessingSettings, *, raw: bool = True,
+                            derivative: str | None = None) -> ProcessingSettings:
     """For a recording without a reference: the identification's processing without averaging;
-    ``raw=True`` leaves the torque (and so the prediction) unfiltered, the kinematics as identified."""
+    ``raw=True`` leaves the torque (and so the prediction) unfiltered, the kinematics as identified.
+    ``derivative`` overrides the identification's (whose ``"fft"`` needs averaging: it becomes
+    ``"numerical"``)."""
     d = dict(identification.to_dict(), average=False, skip_periods=0, period=None)
+    d["derivative"] = derivative or ("numerical" if d["derivative"] == "fft" else d["derivative"])
     if raw:
         d["filter_torque"] = False
     return ProcessingSettings.from_dict(d)
