@@ -5,7 +5,8 @@ residuals.  A real log breaks that twice: the 5 Hz low-pass makes neighbouring
 samples of a 1 kHz log nearly equal, and the model misses position-locked
 torque ripple, which at slow joint speeds sits inside the pass band.  On the
 real-like log of ``docs/real-log.md`` (7 joints, 64 base parameters) the white
-formula put estimates 14 of its standard deviations from the truth.
+formula put estimates 14 to 26 of its standard deviations from the truth (with the
+true raw-sample variances, and with feasible WLS at 1 kHz).
 
 :func:`autocorrelation_robust_cov` is the Newey-West sandwich with a Bartlett
 kernel over ``bandwidth`` samples:
