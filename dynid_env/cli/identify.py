@@ -165,6 +165,9 @@ def run(args: argparse.Namespace) -> int:
               f"; held out [{'' if test[0] is None else f'{test[0]:.6g}'}, "
               f"{'' if test[1] is None else f'{test[1]:.6g}'}) s: `dynid validate {args.out} {args.recordings[0]}` "
               "uses it"))
+    if args.cov == "estimator" and not settings.average and settings.cutoff_hz is not None:
+        print("note: the residuals of a low-passed log that is not averaged are correlated, so the std below "
+              "assumes too many independent samples; --cov robust gives honest ones (docs/real-log.md)")
     if args.cov == "robust":
         print(f"covariance: autocorrelation-robust (Newey-West, bandwidth {result.extras['covariance']['bandwidth_s']:g} s)")
     if "tau_period_spread" in result.extras:
