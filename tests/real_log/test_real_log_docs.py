@@ -5,6 +5,8 @@ import re
 import shlex
 from pathlib import Path
 
+import pytest
+
 from dynid_env.backends import synthetic_log
 from dynid_env.cli import main
 
@@ -74,3 +76,19 @@ def test_a_unit_mistake_stops_the_import(tmp_path, capsys):
     err = capsys.readouterr().err
     assert re.search(r"joint 1 \('panda_joint1'\): q reaches [\d.]+ rad, range \[-2.97, 2.97\]; is it in degrees\? "
                      r"set unit = 'deg' in \[q\]", err), err
+
+
+def test_velocity_and_torque_unit_mistakes_are_named(tmp_path):
+    from dynid_env.errors import RecordingError
+    from dynid_env.experiment.log_import import load_foreign_csv
+
+    log = synthetic_log.write_real_like_log(tmp_path, duration=3.0, periods=0.5, seed=1)
+    text = log.mapping_path.read_text()
+    for old, new, message in (('unit = "rad/s"', 'unit = "deg/s"', r"the measured dq is 0.0174\d times the time "
+                                                                     r"derivative of q"),
+                              ('unit = "N*m"', 'unit = "kN*m"', r"tau reaches -?[\d.e+]+ N\*m, limit 87 N\*m "
+                                                                r"\(x1.5 accepted\)")):
+        path = tmp_path / "bad.toml"
+        path.write_text(text.replace(old, new))
+        with pytest.raises(RecordingError, match=message):
+            load_foreign_csv(log.log_path, path, robot="franka_panda")
