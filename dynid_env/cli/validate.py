@@ -59,12 +59,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"the result's parameters {result.param_names} do not match those of {where}: "
                          f"{model.param_names}")
     rec = Recording.load(args.recording)
-    windows = result.extras.get("windows") or {}
     notes = []
+    windows = result.extras.get("windows") or {}
     window, why = parse_window(args.window), "--window"
     if window is None and windows.get("test") and any(same_file(args.recording, r)
                                                        for r in windows.get("recordings", [])):
         window, why = tuple(windows["test"]), f"the held-out window of {Path(args.result).name}"
+    elif window is None and any(same_file(args.recording, r) for r in windows.get("recordings", [])):
+        notes.append(f"note: {Path(args.result).name} was fitted on this recording and holds no held-out window; "
+                     "this validation includes the training samples (identify with --test or --holdout)")
     if rec.ddq_ref is not None and result.processing.derivative == "reference" and window is None:
         # a designed experiment: raw samples with the reference's derivatives (paper Table 6)
         settings = result.processing if args.processed else validation_settings()
