@@ -87,7 +87,26 @@ def register(sub) -> None:
     add_output_option(p, "result.json", "result JSON path [result.json]")
     p.add_argument("--plots", metavar="DIR", help="write fit.png (and noise.png with --noise-from) here")
     p.add_argument("--json", action="store_true", help="print the result JSON instead of a table")
+    p.add_argument("--no-consistency", dest="consistency", action="store_false",
+                   help="skip the physical-consistency report (an SDP solve; needs the 'sdp' extra)")
     p.set_defaults(func=run)
+
+
+def consistency_lines(result, model) -> tuple[list[str], dict]:
+    """The physical-consistency report of ``result`` (docs/physical-consistency.md), as printed
+    lines and a JSON-ready summary; a model without link structure or a missing solver is a note."""
+    from dynid_env.errors import DynIdError
+    from dynid_env.model.consistency import check_result, format_consistency_report
+
+    try:
+        checked = check_result(result, model)
+    except (DynIdError, ImportError) as exc:
+        return [f"physical consistency: not checked ({exc})"], {"checked": False, "reason": str(exc)}
+    rep = checked.report
+    summary = {"checked": True, "consistent": bool(rep.consistent), "realisable": bool(checked.realisable),
+               "max_mismatch_std": float(checked.max_mismatch_std), "method": rep.method,
+               "inconsistent_links": [k.name for k in rep.links if not k.consistent]}
+    return format_consistency_report(checked).splitlines(), summary
 
 
 def recorded_robot(recordings) -> tuple[str, str | None] | None:
@@ -139,6 +158,9 @@ def run(args: argparse.Namespace) -> int:
                                         recordings=[str(Path(r).resolve()) for r in args.recordings])
     if nc is not None:
         result.extras["noise_characterisation"] = nc.to_dict()
+    consistency = consistency_lines(result, model) if args.consistency else None
+    if consistency is not None:
+        result.extras["consistency"] = consistency[1]
     path = result.save_json(args.out)
     if args.plots:
         out = Path(args.plots)
@@ -176,5 +198,7 @@ def run(args: argparse.Namespace) -> int:
     # the model's own values are the truth only for data the model's simulation produced
     simulated = all(r.metadata.get("deterministic") is True or r.metadata.get("source") == "model" for r in recs)
     print(result.table("truth" if simulated else "URDF"))
+    if consistency is not None:
+        print("\n".join(consistency[0]))
     print(f"wrote {path}")
     return 0

@@ -114,3 +114,17 @@ def test_the_reference_column_says_truth_only_for_simulated_data(files, tmp_path
     assert main(["identify", str(path), "--noise-var", "paper", "-o", str(tmp_path / "b.json")]) == 0
     out = capsys.readouterr().out
     assert "| URDF |" in out and "truth" not in out
+
+
+def test_identify_reports_physical_consistency(files, tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["identify", files["ident"], "--model", "base", "--noise-var", "paper", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "physical consistency (" in text and "link1" in text and "link2" in text
+    report = json.loads(out.read_text())["extras"]["consistency"]
+    assert report["checked"] and report["consistent"] and report["inconsistent_links"] == []
+    # the simulated arm is consistent, so a consistent arm reproduces the estimate (within 0.05 std)
+    assert report["realisable"] and report["max_mismatch_std"] <= 0.05
+    assert main(["identify", files["ident"], "--model", "base", "--no-consistency", "-o", str(out)]) == 0
+    assert "physical consistency" not in capsys.readouterr().out
+    assert "consistency" not in json.loads(out.read_text())["extras"]
