@@ -25,7 +25,7 @@ from dynid_env.errors import InputError
 
 __all__ = [
     "add_robot_options", "add_output_option", "add_noise_options", "add_seed_option",
-    "parse_noise_level", "noise_variances", "announce_deprecated",
+    "parse_noise_level", "noise_variances", "announce_deprecated", "limit_overrides",
 ]
 
 ROBOT_HELP = "built-in robot name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path"
@@ -81,9 +81,15 @@ class _LegacyRobot(argparse.Action):
         namespace.robot = values
 
 
-def add_robot_options(parser, *, default_help: str, positional_alias: bool = False) -> None:
+def add_robot_options(parser, *, default_help: str, positional_alias: bool = False, limits: bool = False) -> None:
     """``-r/--robot ROBOT`` and ``--tip-link LINK`` (both default to ``None``: each command says what
-    it falls back on in ``default_help``); ``positional_alias`` keeps the old positional ROBOT."""
+    it falls back on in ``default_help``); ``positional_alias`` keeps the old positional ROBOT;
+    ``limits`` adds ``--limit KIND[:JOINT]=VALUE`` (read with :func:`limit_overrides`)."""
+    if limits:
+        parser.add_argument("--limit", metavar="KIND[:JOINT]=VALUE", action="append", default=None,
+                            help="override a limit of the robot: KIND is velocity, effort, acceleration, lower or "
+                                 "upper, JOINT a joint name (all joints if left out), VALUE a number or 'unlimited'; "
+                                 "e.g. --limit velocity:j3=unlimited (repeatable; docs/robots.md)")
     if positional_alias:
         parser.add_argument("legacy_robot", nargs="?", default=None, action=_LegacyRobot, help=argparse.SUPPRESS)
     parser.add_argument("-r", "--robot", metavar="ROBOT", default=None, action=_RobotOption,
@@ -195,3 +201,37 @@ def noise_variances(args, n_dof: int, *, allow_off: bool = False, robot: str | N
     if getattr(args, "noise_var", None) is not None:
         return parse_noise_level(args.noise_var, n_dof, option="--noise-var", allow_off=allow_off, robot=robot)
     return None
+
+
+def limit_overrides(args) -> dict | None:
+    """The ``limits`` mapping for :func:`~dynid_env.model.robots.load_robot` that ``--limit`` gives:
+    ``--limit velocity:j3=unlimited --limit acceleration=4.5`` ->
+    ``{"velocity": {"j3": "unlimited"}, "acceleration": 4.5}``; None if no ``--limit``."""
+    items = getattr(args, "limit", None)
+    if not items:
+        return None
+    out: dict = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        kind, colon, joint = key.strip().partition(":")
+        kind, joint, value = kind.strip(), joint.strip(), value.strip()
+        if not eq or not kind or not value or (colon and not joint):
+            raise InputError(f"--limit: expected KIND[:JOINT]=VALUE (e.g. velocity:j3=unlimited or acceleration=4.5), "
+                             f"got {item!r}")
+        if value.lower() != "unlimited":
+            try:
+                value = float(value)
+            except ValueError:
+                raise InputError(f"--limit {item!r}: expected a number or 'unlimited', got {value!r}") from None
+        else:
+            value = "unlimited"
+        if joint:
+            per_joint = out.setdefault(kind, {})
+            if not isinstance(per_joint, dict):
+                raise InputError(f"--limit {item!r}: {kind} is already given for every joint")
+            per_joint[joint] = value
+        else:
+            if kind in out:
+                raise InputError(f"--limit {item!r}: {kind} is given twice")
+            out[kind] = value
+    return out

@@ -10,7 +10,7 @@ import sys
 
 from dynid_env import paper_setup
 from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
-                                   noise_variances)
+                                   limit_overrides, noise_variances)
 
 EPILOG = f"""\
 examples:
@@ -41,7 +41,7 @@ def register(sub) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_robot_options(p, default_help=paper_setup.ROBOT, positional_alias=True)
+    add_robot_options(p, default_help=paper_setup.ROBOT, positional_alias=True, limits=True)
     p.add_argument("--model", choices=("auto", "paper", "base"), default="auto",
                    help="parameter set: 'paper' = the paper's 9 planar2 parameters, 'base' = numerical base "
                         "parameters of the URDF; 'auto' = paper for planar2, base otherwise [auto]")
@@ -120,7 +120,7 @@ def build_setting(args):
     from dynid_env.trajectory.fourier import TrajectoryLimits
 
     name = args.robot or paper_setup.ROBOT
-    robot = load_robot(name, tip_link=args.tip_link)
+    robot = load_robot(name, tip_link=args.tip_link, limits=limit_overrides(args))
     kind = args.model
     if kind == "auto":
         from dynid_env.identification.identify import default_model_kind

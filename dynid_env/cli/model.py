@@ -8,7 +8,7 @@ import argparse
 import json
 
 from dynid_env import paper_setup
-from dynid_env.cli._common import add_robot_options, add_seed_option
+from dynid_env.cli._common import add_robot_options, add_seed_option, limit_overrides
 
 
 def register(sub) -> None:
@@ -19,7 +19,7 @@ def register(sub) -> None:
                     "parameters (order and nominal values), its numerical base parameters with their definitions, "
                     "and optionally a check of the regressor against PyBullet's inverse dynamics.",
     )
-    add_robot_options(p, default_help=paper_setup.ROBOT, positional_alias=True)
+    add_robot_options(p, default_help=paper_setup.ROBOT, positional_alias=True, limits=True)
     p.add_argument("--check", action="store_true", help="compare Y(q, dq, ddq) @ theta with pybullet.calculateInverseDynamics on random states")
     p.add_argument("--samples", type=int, default=200, help="random states for --check and the base parameters [200]")
     add_seed_option(p, "seed of the random states")
@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.model.base_parameters import compute_base_parameters
     from dynid_env.model.robots import load_robot
 
-    model = load_robot(args.robot or paper_setup.ROBOT, tip_link=args.tip_link)
+    model = load_robot(args.robot or paper_setup.ROBOT, tip_link=args.tip_link, limits=limit_overrides(args))
     base = compute_base_parameters(model, seed=args.seed)
     report = None
     if args.check:

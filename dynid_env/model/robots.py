@@ -20,10 +20,14 @@ from dynid_env import paper_setup
 from dynid_env.errors import InputError, UrdfError
 from dynid_env.input_checks import reject_unknown
 from dynid_env.model.robot_model import JointLimits, RobotModel
-from dynid_env.model.urdf import LockedJointWarning, parse_urdf
+from dynid_env.model.urdf import LockedJointWarning, MissingLimitWarning, parse_urdf
 
 
-__all__ = ["load_robot", "BuiltinRobot", "BUILTIN_ROBOTS", "builtin_urdf_path", "robot_reference"]
+__all__ = ["load_robot", "BuiltinRobot", "BUILTIN_ROBOTS", "builtin_urdf_path", "robot_reference",
+           "builtin_name_of", "canonical_robot", "UNLIMITED"]
+
+#: The word that says a limit is deliberately absent (``limits={"velocity": {"j3": UNLIMITED}}``).
+UNLIMITED = "unlimited"
 
 
 @dataclass(frozen=True)
@@ -63,7 +67,33 @@ def robot_reference(model) -> str:
     path = getattr(model, "urdf_path", None)
     if name in BUILTIN_ROBOTS and (path is None or Path(path).resolve() == Path(builtin_urdf_path(name)).resolve()):
         return name
+    if path and builtin_name_of(path) is not None:
+        return builtin_name_of(path)
     return str(Path(path).resolve()) if path else str(name)
+
+
+def builtin_name_of(path) -> str | None:
+    """The built-in robot whose own URDF is at ``path`` (the same file, not a copy), else None."""
+    try:
+        target = Path(path).resolve()
+    except (OSError, RuntimeError, TypeError, ValueError):
+        return None
+    for name in BUILTIN_ROBOTS:
+        try:
+            if Path(builtin_urdf_path(name)).resolve() == target:
+                return name
+        except (ImportError, OSError):  # pybullet_data missing: its robots cannot be that file
+            continue
+    return None
+
+
+def canonical_robot(robot: str | os.PathLike) -> str:
+    """``robot`` as :func:`robot_reference` would write it, without loading it: a built-in name (also
+    for the path of a built-in's own URDF), else the absolute path; text that is neither is kept."""
+    text = os.fspath(robot)
+    if text in BUILTIN_ROBOTS:
+        return text
+    return builtin_name_of(text) or (str(Path(text).resolve()) if os.path.exists(text) else text)
 
 
 def builtin_urdf_path(name: str) -> str:
@@ -87,11 +117,23 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
     tip_link : last link of the chain (needed for branching trees).
     limits : overrides of the joint limits, e.g. ``{"acceleration": 4.5,
         "velocity": [5.2, 5.2]}``; keys ``lower, upper, velocity, acceleration, effort``.
+        A value is a number (every joint), one number per joint, ``"unlimited"`` (inf), or a
+        dict joint name -> number or ``"unlimited"`` (only those joints):
+        ``{"velocity": {"j3": "unlimited"}}``.
+
+    A ``velocity`` or ``effort`` of 0 in the URDF is an error (:class:`~dynid_env.errors.UrdfError`
+    naming the joint and the attribute) unless ``limits`` overrides it for that joint: 0 is
+    not "no limit", and reading it as one would leave the joint unchecked by the safety
+    supervisor.  A revolute or prismatic joint whose ``<limit>`` lacks ``velocity`` or ``effort``
+    gets inf with a :class:`~dynid_env.model.urdf.MissingLimitWarning` (silenced by an override).
     rotor_inertia, coulomb_offset : add the per-joint ``IA`` / ``OFF`` parameters.
     gravity : gravity vector in the base frame (default ``(0, 0, -9.81)``).
     """
     reject_unknown(unknown, "load_robot", ["tip_link", "limits", "rotor_inertia", "coulomb_offset", "gravity"])
     name = os.fspath(robot)
+    # A built-in loaded by the path of its own URDF is that built-in, with the limits the URDF
+    # cannot hold (planar2's 4.5 rad/s^2 acceleration) and its gear ratio.
+    name = name if name in BUILTIN_ROBOTS or not os.path.isfile(name) else (builtin_name_of(name) or name)
     spec = BUILTIN_ROBOTS.get(name)
     if spec is not None:
         path = builtin_urdf_path(name)
@@ -117,10 +159,12 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
         acceleration=np.array(spec.acceleration if spec and spec.acceleration else [np.inf] * n, dtype=float),
         effort=np.array([j.effort for j in chain]),
     )
-    if limits:
-        if not isinstance(limits, dict):
-            raise InputError(f"limits must be a dict of overrides, got {type(limits).__name__}")
-        lim = lim.replaced(**limits)
+    if limits is not None and not isinstance(limits, dict):
+        raise InputError(f"limits must be a dict of overrides, got {type(limits).__name__}")
+    overrides, given = _limit_overrides(limits or {}, chain)
+    _check_urdf_limits(chain, given, path)
+    if overrides:
+        lim = lim.replaced(**overrides)
     kwargs = {}
     if gravity is not None:
         kwargs["gravity"] = gravity
@@ -137,3 +181,71 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
         metadata=dict(spec.metadata) if spec else {},
         **kwargs,
     )
+
+
+def _limit_overrides(limits: dict, chain) -> tuple[dict, set]:
+    """``limits`` as per-joint arrays for :meth:`JointLimits.replaced`, and the ``(kind, joint index)``
+    pairs the user gave explicitly."""
+    names = [j.name for j in chain]
+    n = len(chain)
+    current = {"lower": [j.lower for j in chain], "upper": [j.upper for j in chain],
+               "velocity": [j.velocity for j in chain], "effort": [j.effort for j in chain]}
+    out, given = {}, set()
+
+    def value_of(v, where):
+        if isinstance(v, str):
+            if v.strip().lower() != UNLIMITED:
+                raise InputError(f"{where}: expected a number or {UNLIMITED!r}, got {v!r}")
+            return np.inf
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: expected a number or {UNLIMITED!r}, got {v!r}") from None
+
+    for kind, value in limits.items():
+        if kind not in JointLimits.FIELDS:
+            raise InputError(f"unknown limit {kind!r}; expected one of {', '.join(JointLimits.FIELDS)}")
+        if isinstance(value, dict):
+            unknown = [k for k in value if k not in names]
+            if unknown:
+                raise InputError(f"limits[{kind!r}] names joint(s) {unknown} the chain does not have; "
+                                 f"its joints are {names}")
+            base = list(current.get(kind, [np.inf] * n))
+            for joint, v in value.items():
+                j = names.index(joint)
+                base[j] = value_of(v, f"limits[{kind!r}][{joint!r}]")
+                given.add((kind, j))
+            out[kind] = base
+        elif isinstance(value, str):
+            out[kind] = value_of(value, f"limits[{kind!r}]")
+            given.update((kind, j) for j in range(n))
+        else:
+            out[kind] = value
+            given.update((kind, j) for j in range(n))
+    return out, given
+
+
+def _check_urdf_limits(chain, given: set, path) -> None:
+    """Refuse zero (or negative) URDF velocity/effort limits the user did not override; warn on missing ones."""
+    fname = os.path.basename(os.fspath(path))
+    missing = []
+    for j, joint in enumerate(chain):
+        for kind in ("velocity", "effort"):
+            if (kind, j) in given:
+                continue
+            raw = getattr(joint, kind)
+            if not raw > 0:
+                unit = "rad/s" if kind == "velocity" else "N*m"
+                raise UrdfError(
+                    f"{fname}: joint {joint.name!r}: <limit {kind}=\"{raw:g}\"> must be > 0 {unit}; a zero limit "
+                    f"is not read as 'no limit' (the safety supervisor would never check this joint's {kind}). "
+                    f"Give the real limit in the URDF, or say it is unlimited explicitly: "
+                    f"limits={{{kind!r}: {{{joint.name!r}: 'unlimited'}}}} (command line: "
+                    f"--limit {kind}:{joint.name}=unlimited)")
+            if kind in joint.missing_limits:
+                missing.append(f"{joint.name} ({kind})")
+    if missing:
+        warnings.warn(f"{fname}: no velocity/effort limit for joint(s) {', '.join(missing)}: unlimited, so the safety "
+                      "supervisor cannot check them; give them in the URDF's <limit>, or pass "
+                      "limits={KIND: {JOINT: 'unlimited'}} (--limit KIND:JOINT=unlimited) to say so",
+                      MissingLimitWarning, stacklevel=3)

@@ -28,6 +28,7 @@ import numpy as np
 from dynid_env.errors import ModelError, UnsupportedJointError, UrdfError
 
 __all__ = ["SUPPORTED_MOVABLE", "XACRO_NS", "MasslessLinkWarning", "InertiaWarning", "LockedJointWarning",
+    "MissingLimitWarning",
     "rpy_to_matrix", "RigidBody", "ChainJoint", "parse_urdf"]
 
 SUPPORTED_MOVABLE = ("revolute", "continuous", "prismatic")
@@ -48,6 +49,13 @@ class InertiaWarning(UserWarning):
 
 class LockedJointWarning(UserWarning):
     """Movable joints off the selected chain are locked at zero and merged."""
+
+
+class MissingLimitWarning(UserWarning):
+    """A revolute or prismatic joint's ``<limit>`` lacks ``velocity`` or ``effort`` (the URDF
+    specification requires both): that quantity is then unlimited, and the safety supervisor
+    cannot check it.  Give the limit in the URDF, or say ``"unlimited"`` explicitly
+    (``load_robot(..., limits={"velocity": {"j3": "unlimited"}})``) to silence this."""
 
 
 def rpy_to_matrix(rpy) -> np.ndarray:
@@ -120,6 +128,9 @@ class ChainJoint:
     effort: float = np.inf
     damping: float = 0.0
     friction: float = 0.0
+    #: ``"velocity"`` / ``"effort"`` when a revolute or prismatic joint's URDF ``<limit>`` lacks it
+    #: (the value is then inf); a zero in the URDF is kept as 0 for load_robot to refuse.
+    missing_limits: tuple[str, ...] = ()
 
 
 @dataclass
@@ -138,6 +149,7 @@ class _Joint:
     damping: float
     friction: float
     mimic: bool = False
+    missing_limits: tuple[str, ...] = ()
 
 
 def _floats(text: str | None, n: int, default, where: str) -> np.ndarray:
@@ -279,11 +291,15 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
                                 f"expected lower <= upper")
         joints[name] = _Joint(
             name, kind, parent, child, R, p, axis, lower, upper,
-            _attr_float(lim, "velocity", np.inf, where) or np.inf,
-            _attr_float(lim, "effort", np.inf, where) or np.inf,
+            # 0 stays 0 (it used to become inf: an unchecked joint); load_robot refuses it unless the
+            # user says "unlimited".  A missing attribute is inf, noted in missing_limits.
+            _attr_float(lim, "velocity", np.inf, where),
+            _attr_float(lim, "effort", np.inf, where),
             _attr_float(dyn, "damping", 0.0, where),
             _attr_float(dyn, "friction", 0.0, where),
         )
+        if kind in ("revolute", "prismatic"):
+            joints[name].missing_limits = tuple(k for k in ("velocity", "effort") if lim is None or lim.get(k) is None)
         joints[name].mimic = j.find("mimic") is not None and kind in SUPPORTED_MOVABLE
         children[parent].append(name)
         if child in has_parent:
@@ -398,7 +414,7 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
             name=j.name, kind="prismatic" if j.kind == "prismatic" else "revolute", axis=j.axis,
             origin_R=R, origin_p=p, body=subtree_body(j.child), link_name=j.child,
             lower=j.lower, upper=j.upper, velocity=j.velocity, effort=j.effort,
-            damping=j.damping, friction=j.friction,
+            damping=j.damping, friction=j.friction, missing_limits=j.missing_limits,
         ))
         acc_R, acc_p = np.eye(3), np.zeros(3)
     if not chain:

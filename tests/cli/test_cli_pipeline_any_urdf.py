@@ -1,6 +1,8 @@
 """design (random and optimised) -> collect -> identify --noise-from -> validate from the command line on a
 URDF given by path (the flow of docs/your-arm.md),
-each step finding the robot from the previous step's file (run from different folders)."""
+each step finding the robot from the previous step's file (run from different folders) -- except
+collect, which takes the arm (and so the safety limits) from -r/--robot only and checks the
+trajectory's robot against it (issue 14 §3)."""
 
 import json
 import shutil
@@ -22,16 +24,20 @@ def test_pipeline_on_a_urdf_path_needs_the_robot_only_once(tmp_path, monkeypatch
     assert meta["robot"] == str((work / "my_arm.urdf").resolve()) and meta["model"] == "BaseParameterModel"
     monkeypatch.chdir(elsewhere)  # relative paths of the first folder no longer resolve
     traj = str(work / "design" / "trajectory.json")
+    arm = str(work / "my_arm.urdf")
     assert main(["collect", traj, "-o", "ident.npz", "--periods", "3", "--noise-std", "0.05", "--seed", "1",
+                 "--quiet"]) == 2  # the trajectory's robot is only checked: planar2 (the default) is not my_arm.urdf
+    assert "was designed for robot" in capsys.readouterr().err and not (elsewhere / "ident.npz").exists()
+    assert main(["collect", traj, "-r", arm, "-o", "ident.npz", "--periods", "3", "--noise-std", "0.05", "--seed", "1",
                  "--quiet"]) == 0
-    assert main(["collect", traj, "-o", "val.npz", "--periods", "1", "--noise-std", "0.05", "--seed", "2",
+    assert main(["collect", traj, "-r", arm, "-o", "val.npz", "--periods", "1", "--noise-std", "0.05", "--seed", "2",
                  "--quiet"]) == 0
     # the noise measured on a random trajectory (docs/your-arm.md, paper 4.2)
     monkeypatch.chdir(work)
     assert main(["design", "--robot", "my_arm.urdf", "--random", "0.8", "-N", "3", "-T", "10", "--rate", "10", "--seed", "4",
                  "--out", "random", "--quiet"]) == 0
     monkeypatch.chdir(elsewhere)
-    assert main(["collect", str(work / "random" / "trajectory.json"), "-o", "noise.npz", "--periods", "2",
+    assert main(["collect", str(work / "random" / "trajectory.json"), "-r", arm, "-o", "noise.npz", "--periods", "2",
                  "--noise-var", "0.0025", "--seed", "3", "--quiet"]) == 0
     capsys.readouterr()
     assert main(["identify", "ident.npz", "--noise-from", "noise.npz", "-o", "result.json"]) == 0
