@@ -168,6 +168,9 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.model.robots import robot_reference
     from dynid_env.trajectory.plot import plot_trajectory
 
+    from dynid_env.files import check_writable, write_text
+
+    check_writable(args.out, what="-o/--out", folder=True)  # before the optimisation (issue 14 §2)
     robot, model, limits, sigma = build_setting(args)
     name = args.robot or paper_setup.ROBOT
     options = parse_options(args.option)
@@ -186,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
         plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
                         title=f"{name}: random trajectory at {args.random:g} of the limits "
                               f"(cond {criteria['cond']:.3f})")
-        (out / "summary.json").write_text(json.dumps({**meta, "criteria": criteria, "files": files}, indent=2))
+        write_text(out / "summary.json", json.dumps({**meta, "criteria": criteria, "files": files}, indent=2))
         print(f"random trajectory (seed {args.seed}, {args.random:g} of the limits): cond = {criteria['cond']:.4f}, "
               f"F2 = {criteria['dopt']:.4f} (unit noise) -> {out}/")
         return 0
@@ -214,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
                     title=f"{name}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
                           f"F2 {best.criteria['dopt']:.3f})")
     summary = {**result.to_dict(), "robot": name, "model": type(model).__name__, "files": files}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=repr))
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=repr))
     print(f"best start {best.index}: {result.criterion.name} = {best.value:.6g}, cond = {best.criteria['cond']:.4f}, "
           f"F2 = {best.criteria['dopt']:.4f}, limit margin {best.grid['max_violation']:.1e} violation; "
           f"{len(result.starts)} start(s) in {result.wall_time:.1f}s -> {out}/")

@@ -131,6 +131,11 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.experiment.recording import Recording
     from dynid_env.cli._log_options import auto_processing, choose_windows, describe_trim
 
+    from dynid_env.files import check_writable
+
+    check_writable(args.out, what="-o/--out")  # before any computation (issue 14 §2)
+    if args.plots:
+        check_writable(args.plots, what="--plots", folder=True)
     recs = [Recording.load(path) for path in args.recordings]
     average, derivative, notes = auto_processing(args, recs)
     settings = settings_from_args(args, average, derivative)

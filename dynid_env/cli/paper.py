@@ -35,6 +35,9 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.paper.identification_study import PAPER_TABLE4, PAPER_TABLE6
     from dynid_env.paper.report import run_paper
 
+    from dynid_env.files import check_writable
+
+    check_writable(args.out, what="-o/--out", folder=True)  # before the study (issue 14 §2)
     t0 = time.perf_counter()
 
     def say(msg: str) -> None:

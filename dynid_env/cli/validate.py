@@ -46,6 +46,12 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.processing.windows import parse_window
     from dynid_env.validation.torque_validation import log_validation_settings
 
+    from dynid_env.files import check_writable, write_text
+
+    if args.out:  # before any computation (issue 14 §2)
+        check_writable(args.out, what="-o/--out")
+    if args.plots:
+        check_writable(args.plots, what="--plots", folder=True)
     result = IdentificationResult.load_json(args.result)
     spec = result.model or {}
     if "robot" not in spec:
@@ -92,8 +98,7 @@ def run(args: argparse.Namespace) -> int:
     doc = {"rms": v.rms.tolist(), "joints": rec.joint_names, **v.to_dict(),
            "runs": {k: vk.to_dict() for k, vk in runs}}
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(doc, indent=2))
+        write_text(args.out, json.dumps(doc, indent=2))
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0

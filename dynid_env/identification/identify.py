@@ -259,10 +259,9 @@ class IdentificationResult:
         )
 
     def save_json(self, path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
-        return path
+        from dynid_env.files import write_text
+
+        return write_text(path, json.dumps(self.to_dict(), indent=2))  # atomic; creates the folder
 
     @classmethod
     def load_json(cls, path) -> "IdentificationResult":
