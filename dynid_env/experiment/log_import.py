@@ -244,6 +244,9 @@ def load_foreign_csv(path, mapping, *, sampling_tolerance: float | None = None, 
     """
     path = Path(path)
     spec = load_mapping(mapping)
+    from dynid_env.experiment.mapping_values import check_mapping_values  # issue 14 §2: values before use
+
+    check_mapping_values(spec, "mapping" if isinstance(mapping, dict) else f"column mapping {mapping}")
     _check_mapping_keys(spec)
     for needed in ("time", "q"):
         if needed not in spec:

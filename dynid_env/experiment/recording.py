@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dynid_env.errors import NonFiniteError, RecordingError, ShapeError
+from dynid_env.errors import DynIdError, NonFiniteError, RecordingError, ShapeError
 from dynid_env.json_safe import to_jsonable
 
 __all__ = ["Recording", "load_foreign_csv", "FORMAT", "FORMAT_VERSION", "UNITS"]  # the last two from log_import
@@ -245,28 +245,29 @@ class Recording:
 
     @classmethod
     def load_npz(cls, path) -> "Recording":
-        """Read a file written by :meth:`save_npz` (validated like any recording)."""
+        """Read a file written by :meth:`save_npz` (validated like any recording).
+
+        A truncated, corrupted or renamed file, or one whose arrays or metadata are not what
+        :meth:`save_npz` writes, raises :class:`~dynid_env.errors.RecordingError` naming the file
+        and the array (never a ``BadZipFile``/``EOFError``/``zlib.error`` traceback).
+        """
         path = Path(path)
         try:
-            data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
+            fh = open(path, "rb")  # ours, so that a failing np.load cannot leak it
+        except OSError as exc:
             raise RecordingError(f"cannot read {path} as an NPZ recording: {exc}") from exc
-        with data:
-            keys = set(data.files)
-            fmt = str(data["format"]) if "format" in keys else None
-            if fmt != FORMAT:
-                raise RecordingError(f"{path} is not a dynid-env recording (format {fmt!r}, expected {FORMAT!r})")
-            version = int(data["version"])
-            if version > FORMAT_VERSION:
-                raise RecordingError(f"{path} has recording format version {version}; this dynid-env reads <= {FORMAT_VERSION}")
-            missing = [k for k in ("t",) + REQUIRED if k not in keys]
-            if missing:
-                raise RecordingError(f"{path} lacks the array(s) {missing}")
-            kwargs = {name: data[name] for name in JOINT_FIELDS if name in keys}
-            return cls(t=data["t"], period_boundaries=data["period_boundaries"] if "period_boundaries" in keys else None,
-                       joint_names=[str(s) for s in data["joint_names"]] if "joint_names" in keys else None,
-                       metadata=json.loads(str(data["metadata_json"])) if "metadata_json" in keys else {},
-                       extras={k[len("extra_"):]: data[k] for k in keys if k.startswith("extra_")}, **kwargs)
+        with fh:
+            try:
+                data = np.load(fh, allow_pickle=False)
+            except Exception as exc:  # noqa: BLE001 - a damaged file fails in numpy, zipfile, zlib, ast...: name it
+                raise RecordingError(f"cannot read {path} as an NPZ recording (truncated, corrupted or not an NPZ "
+                                     f"file?): {type(exc).__name__}: {exc}") from exc
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise RecordingError(f"{path} holds a single .npy array, not an NPZ recording (a renamed file?)")
+            meta_text, t, boundaries, joint_names, extras, kwargs = _read_npz(path, data)
+        metadata = _metadata_of(path, meta_text, "metadata_json")
+        return _checked(path, lambda: cls(t=t, period_boundaries=boundaries, joint_names=joint_names,
+                                          metadata=metadata, extras=extras, **kwargs))
 
     # -- CSV ---------------------------------------------------------------------------------
     def save_csv(self, path) -> Path:
@@ -292,14 +293,15 @@ class Recording:
         """Read a file written by :meth:`save_csv`.  For other CSV logs use :func:`load_foreign_csv`."""
         path = Path(path)
         comments, header, cells = _read_table(path, delimiter=",", comment="#")
-        table = cells.numeric(range(len(header)))
         if not comments or not comments[0].startswith(FORMAT):
             raise RecordingError(f"{path} does not start with '# {FORMAT} v{FORMAT_VERSION}'; "
                                  "for a controller log use load_foreign_csv(path, mapping)")
-        try:
-            meta = json.loads(comments[1]) if len(comments) > 1 else {}
-        except json.JSONDecodeError as exc:
-            raise RecordingError(f"{path}: line 2 must hold the metadata JSON: {exc}") from exc
+        table = cells.numeric(range(len(header)))
+        meta = _metadata_of(path, comments[1] if len(comments) > 1 else "{}", "line 2 (the metadata JSON)")
+        for key, kind in (("metadata", dict), ("extras", list), ("joint_names", list), ("period_boundaries", list)):
+            if meta.get(key) is not None and not isinstance(meta[key], kind):
+                raise RecordingError(f"{path}: line 2 (the metadata JSON): {key!r} must be a JSON "
+                                     f"{'object' if kind is dict else 'list'}, got {meta[key]!r}")
         if "t" not in header:
             raise RecordingError(f"{path} has no 't' column; columns are {header}")
         groups: dict[str, list[tuple[int, int]]] = {}
@@ -327,8 +329,9 @@ class Recording:
             if name not in fields:
                 raise RecordingError(f"{path} lacks the columns {name}_1..{name}_n")
         _check_table_finite(path, header, table)
-        return cls(t=table[:, header.index("t")], period_boundaries=meta.get("period_boundaries"),
-                   joint_names=meta.get("joint_names"), metadata=meta.get("metadata", {}), extras=extras, **fields)
+        return _checked(path, lambda: cls(t=table[:, header.index("t")], period_boundaries=meta.get("period_boundaries"),
+                                          joint_names=meta.get("joint_names"), metadata=meta.get("metadata") or {},
+                                          extras=extras, **fields))
 
     @classmethod
     def load(cls, path) -> "Recording":
@@ -355,6 +358,69 @@ class Recording:
                 f"{self.n_periods} periods; {have}>")
 
 
+def _read_npz(path: Path, data):
+    """The arrays of an open NPZ recording, or a RecordingError naming the array that failed."""
+    with data:
+        keys = set(data.files)
+        current = "format"
+
+        def read(name):
+            nonlocal current
+            current = name
+            return data[name]
+
+        try:
+            fmt = str(read("format")) if "format" in keys else None
+            if fmt != FORMAT:
+                raise RecordingError(f"{path} is not a dynid-env recording (format {fmt!r}, expected {FORMAT!r})")
+            version = int(read("version"))
+            if version > FORMAT_VERSION:
+                raise RecordingError(f"{path} has recording format version {version}; this dynid-env reads <= {FORMAT_VERSION}")
+            missing = [k for k in ("t",) + REQUIRED if k not in keys]
+            if missing:
+                raise RecordingError(f"{path} lacks the array(s) {missing}")
+            kwargs = {name: read(name) for name in JOINT_FIELDS if name in keys}
+            t = read("t")
+            boundaries = read("period_boundaries") if "period_boundaries" in keys else None
+            joint_names = [str(s) for s in read("joint_names")] if "joint_names" in keys else None
+            meta_text = str(read("metadata_json")) if "metadata_json" in keys else "{}"
+            extras = {k[len("extra_"):]: read(k) for k in sorted(keys) if k.startswith("extra_")}
+        except RecordingError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - BadZipFile, EOFError, zlib.error, a SyntaxError of a
+            # damaged .npy header...: whatever numpy trips on inside a damaged file, the user gets its name
+            raise RecordingError(f"{path}: array {current!r} cannot be read (truncated or corrupted file?): "
+                                 f"{type(exc).__name__}: {exc}") from exc
+    return meta_text, t, boundaries, joint_names, extras, kwargs
+
+
+# -- load validation (issue 14 §2): every bad file is a named error, never a traceback ------------
+def _metadata_of(path: Path, text: str, where: str) -> dict:
+    """The metadata JSON object of a recording file, or a RecordingError naming the file and ``where``."""
+    try:
+        meta = json.loads(text)
+    except ValueError as exc:  # JSONDecodeError
+        raise RecordingError(f"{path}: {where} is not valid JSON (truncated or edited?): {exc}") from exc
+    if not isinstance(meta, dict):
+        raise RecordingError(f"{path}: {where} must be a JSON object, got {type(meta).__name__}")
+    return meta
+
+
+def _checked(path: Path, build):
+    """``build()`` with its errors naming ``path``: a DynIdError keeps its class, anything else from
+    malformed contents (wrong types or shapes) becomes a RecordingError."""
+    try:
+        return build()
+    except DynIdError as exc:
+        try:
+            named = type(exc)(f"{path}: {exc}")
+        except TypeError:  # an error class with a different constructor: keep it as it is
+            raise exc from None
+        raise named from exc
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+        raise RecordingError(f"{path}: malformed recording contents: {type(exc).__name__}: {exc}") from exc
+
+
 # -- CSV reading ---------------------------------------------------------------------------------
 def _read_table(path: Path, *, delimiter: str | None, comment: str | None, skip_rows: int = 0):
     """Parse a CSV into (comment lines, header, float table), naming the line of any problem."""
@@ -362,6 +428,10 @@ def _read_table(path: Path, *, delimiter: str | None, comment: str | None, skip_
         text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise RecordingError(f"cannot read {path}: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise RecordingError(f"{path} is not a text (UTF-8) CSV file (a binary or corrupted file?): {exc}") from exc
+    if "\x00" in text:
+        raise RecordingError(f"{path} holds NUL bytes: not a CSV text file (corrupted, or a binary file renamed?)")
     lines = text.splitlines()
     comments, body = [], []
     for lineno, line in enumerate(lines, start=1):

@@ -30,7 +30,7 @@ import numpy as np
 
 from dynid_env.plugins.estimator import IdentificationData
 
-from dynid_env.errors import InputError, RecordingError
+from dynid_env.errors import DynIdError, InputError, RecordingError
 from dynid_env.json_safe import to_jsonable
 from dynid_env.model.contract import MODEL_KINDS, LinearModel, ModelSpec
 from dynid_env.paper_setup import ROBOT as PAPER_ROBOT, is_paper_robot
@@ -244,18 +244,26 @@ class IdentificationResult:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "IdentificationResult":
-        if d.get("format") != RESULT_FORMAT:
-            raise RecordingError(f"not an identification result (format {d.get('format')!r}, expected {RESULT_FORMAT!r})")
+    def from_dict(cls, d: dict, *, source: str = "result") -> "IdentificationResult":
+        """The result :meth:`to_dict` wrote; every field is checked (:func:`_checked_result`), so a
+        malformed or edited result raises :class:`RecordingError` naming ``source`` and the field."""
+        d = _checked_result(d, source)
         rel = np.array([np.inf if x is None else x for x in d["rel_std"]], dtype=float)
+        try:
+            processing = ProcessingSettings.from_dict(d["processing"])
+        except DynIdError as exc:
+            raise RecordingError(f"{source}: field 'processing': {exc}") from exc
+        except (TypeError, ValueError, KeyError, AttributeError) as exc:
+            raise RecordingError(f"{source}: field 'processing' is malformed: {type(exc).__name__}: {exc}") from exc
         return cls(
-            estimator=d["estimator"], estimator_options=d.get("estimator_options", {}), param_names=list(d["param_names"]),
+            estimator=d["estimator"], estimator_options=d.get("estimator_options") or {},
+            param_names=list(d["param_names"]),
             theta=np.array(d["theta"], float), cov=np.array(d["cov"], float), rel_std=rel,
-            sigma2=np.array(d["sigma2"], float), processing=ProcessingSettings.from_dict(d["processing"]),
-            model=d.get("model", {}),
+            sigma2=np.array(d["sigma2"], float), processing=processing,
+            model=d.get("model") or {},
             sigma2_assumed=None if d.get("sigma2_assumed") is None else np.array(d["sigma2_assumed"], float),
             n_samples=d.get("n_samples", 0), n_periods=d.get("n_periods", 1),
-            truth=None if d.get("truth") is None else np.array(d["truth"], float), extras=d.get("extras", {}),
+            truth=None if d.get("truth") is None else np.array(d["truth"], float), extras=d.get("extras") or {},
         )
 
     def save_json(self, path) -> Path:
@@ -269,10 +277,75 @@ class IdentificationResult:
         if not path.is_file():
             raise RecordingError(f"no result file at {path}")
         try:
-            d = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise RecordingError(f"{path} is not valid JSON: {exc}") from exc
-        return cls.from_dict(d)
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise RecordingError(f"{path} is not valid JSON (truncated or corrupted?): {exc}") from exc
+        except OSError as exc:
+            raise RecordingError(f"cannot read the result {path}: {exc}") from exc
+        return cls.from_dict(d, source=str(path))
+
+
+# -- results loading (issue 14 §2): a malformed or edited result is a named error -------------------
+def _checked_result(d, source: str) -> dict:
+    """``d`` if it is a well-formed result dict, else a RecordingError naming ``source`` and the field.
+
+    Refuses non-finite estimates: a NaN theta would validate to an RMS of nan with exit status 0.
+    """
+    from numbers import Real
+
+    def bad(field_name: str, expected: str, got) -> RecordingError:
+        text = repr(got)
+        return RecordingError(f"{source}: field {field_name!r}: expected {expected}, got "
+                              f"{text if len(text) <= 80 else text[:77] + '...'}")
+
+    def numbers(key, n=None, *, finite=True, allow_none=False):
+        v = d.get(key)
+        ok = isinstance(v, list) and all((x is None and allow_none) or (isinstance(x, Real) and not isinstance(x, bool))
+                                         for x in v)
+        if not ok or (n is not None and len(v) != n):
+            raise bad(key, f"a list of {n if n is not None else ''} numbers".replace("  ", " "), v)
+        if finite:
+            for i, x in enumerate(v):
+                if x is not None and not math.isfinite(x):
+                    who = f" ({names[i]})" if key in ("theta", "truth") and i < len(names) else ""
+                    raise RecordingError(f"{source}: field {key!r} is {x!r} at index {i}{who}; a result must hold "
+                                         "finite values (was the estimation broken, or the file edited?)")
+        return v
+
+    if not isinstance(d, dict):
+        raise RecordingError(f"{source}: expected a JSON object (an identification result), got {type(d).__name__}")
+    if d.get("format") != RESULT_FORMAT:
+        raise RecordingError(f"{source}: not an identification result (format {d.get('format')!r}, "
+                             f"expected {RESULT_FORMAT!r})")
+    missing = [k for k in ("estimator", "param_names", "theta", "cov", "rel_std", "sigma2", "processing") if k not in d]
+    if missing:
+        raise RecordingError(f"{source}: an identification result needs the field(s) {missing}")
+    if not isinstance(d["estimator"], str):
+        raise bad("estimator", "the estimator's name (a string)", d["estimator"])
+    names = d["param_names"]
+    if not (isinstance(names, list) and names and all(isinstance(x, str) for x in names)):
+        raise bad("param_names", "a non-empty list of parameter names", names)
+    n = len(names)
+    numbers("theta", n)
+    cov = d["cov"]
+    if not (isinstance(cov, list) and len(cov) == n and all(isinstance(r, list) and len(r) == n for r in cov)
+            and all(isinstance(x, Real) and not isinstance(x, bool) for r in cov for x in r)):
+        raise bad("cov", f"a {n} x {n} list of lists of numbers", cov)
+    if any(math.isnan(x) for r in cov for x in r):
+        raise RecordingError(f"{source}: field 'cov' holds NaN; a result's covariance must be numbers")
+    numbers("rel_std", n, finite=False, allow_none=True)
+    numbers("sigma2", finite=False)
+    if d.get("sigma2_assumed") is not None:
+        numbers("sigma2_assumed", finite=False)
+    if d.get("truth") is not None:
+        numbers("truth", n, finite=False)
+    for key in ("processing", "model", "estimator_options", "extras"):
+        if d.get(key) is not None and not isinstance(d[key], dict):
+            raise bad(key, "a JSON object", d[key])
+    for key in ("n_samples", "n_periods"):
+        if key in d and not (isinstance(d[key], int) and not isinstance(d[key], bool) and d[key] >= 0):
+            raise bad(key, "a whole number >= 0", d[key])
+    return d
 
 
 def _estimator_class(estimator, host):
