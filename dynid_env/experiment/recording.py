@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dynid_env.errors import DynIdError, NonFiniteError, RecordingError, ShapeError
+from dynid_env.errors import NonFiniteError, RecordingError, ShapeError
 from dynid_env.json_safe import to_jsonable
+from dynid_env.experiment.recording_checks import checked_build, metadata_of, read_npz_arrays
 
 __all__ = ["Recording", "load_foreign_csv", "FORMAT", "FORMAT_VERSION", "UNITS"]  # the last two from log_import
 
@@ -264,9 +265,11 @@ class Recording:
                                      f"file?): {type(exc).__name__}: {exc}") from exc
             if not isinstance(data, np.lib.npyio.NpzFile):
                 raise RecordingError(f"{path} holds a single .npy array, not an NPZ recording (a renamed file?)")
-            meta_text, t, boundaries, joint_names, extras, kwargs = _read_npz(path, data)
-        metadata = _metadata_of(path, meta_text, "metadata_json")
-        return _checked(path, lambda: cls(t=t, period_boundaries=boundaries, joint_names=joint_names,
+            meta_text, t, boundaries, joint_names, extras, kwargs = read_npz_arrays(
+                path, data, format_name=FORMAT, max_version=FORMAT_VERSION, required=("t",) + REQUIRED,
+                fields=JOINT_FIELDS)
+        metadata = metadata_of(path, meta_text, "metadata_json")
+        return checked_build(path, lambda: cls(t=t, period_boundaries=boundaries, joint_names=joint_names,
                                           metadata=metadata, extras=extras, **kwargs))
 
     # -- CSV ---------------------------------------------------------------------------------
@@ -297,7 +300,7 @@ class Recording:
             raise RecordingError(f"{path} does not start with '# {FORMAT} v{FORMAT_VERSION}'; "
                                  "for a controller log use load_foreign_csv(path, mapping)")
         table = cells.numeric(range(len(header)))
-        meta = _metadata_of(path, comments[1] if len(comments) > 1 else "{}", "line 2 (the metadata JSON)")
+        meta = metadata_of(path, comments[1] if len(comments) > 1 else "{}", "line 2 (the metadata JSON)")
         for key, kind in (("metadata", dict), ("extras", list), ("joint_names", list), ("period_boundaries", list)):
             if meta.get(key) is not None and not isinstance(meta[key], kind):
                 raise RecordingError(f"{path}: line 2 (the metadata JSON): {key!r} must be a JSON "
@@ -329,7 +332,7 @@ class Recording:
             if name not in fields:
                 raise RecordingError(f"{path} lacks the columns {name}_1..{name}_n")
         _check_table_finite(path, header, table)
-        return _checked(path, lambda: cls(t=table[:, header.index("t")], period_boundaries=meta.get("period_boundaries"),
+        return checked_build(path, lambda: cls(t=table[:, header.index("t")], period_boundaries=meta.get("period_boundaries"),
                                           joint_names=meta.get("joint_names"), metadata=meta.get("metadata") or {},
                                           extras=extras, **fields))
 
@@ -356,69 +359,6 @@ class Recording:
         have = ", ".join(self.columns())
         return (f"<Recording {self.n_samples} samples x {self.n_dof} joints at {self.sample_rate:.6g} Hz, "
                 f"{self.n_periods} periods; {have}>")
-
-
-def _read_npz(path: Path, data):
-    """The arrays of an open NPZ recording, or a RecordingError naming the array that failed."""
-    with data:
-        keys = set(data.files)
-        current = "format"
-
-        def read(name):
-            nonlocal current
-            current = name
-            return data[name]
-
-        try:
-            fmt = str(read("format")) if "format" in keys else None
-            if fmt != FORMAT:
-                raise RecordingError(f"{path} is not a dynid-env recording (format {fmt!r}, expected {FORMAT!r})")
-            version = int(read("version"))
-            if version > FORMAT_VERSION:
-                raise RecordingError(f"{path} has recording format version {version}; this dynid-env reads <= {FORMAT_VERSION}")
-            missing = [k for k in ("t",) + REQUIRED if k not in keys]
-            if missing:
-                raise RecordingError(f"{path} lacks the array(s) {missing}")
-            kwargs = {name: read(name) for name in JOINT_FIELDS if name in keys}
-            t = read("t")
-            boundaries = read("period_boundaries") if "period_boundaries" in keys else None
-            joint_names = [str(s) for s in read("joint_names")] if "joint_names" in keys else None
-            meta_text = str(read("metadata_json")) if "metadata_json" in keys else "{}"
-            extras = {k[len("extra_"):]: read(k) for k in sorted(keys) if k.startswith("extra_")}
-        except RecordingError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - BadZipFile, EOFError, zlib.error, a SyntaxError of a
-            # damaged .npy header...: whatever numpy trips on inside a damaged file, the user gets its name
-            raise RecordingError(f"{path}: array {current!r} cannot be read (truncated or corrupted file?): "
-                                 f"{type(exc).__name__}: {exc}") from exc
-    return meta_text, t, boundaries, joint_names, extras, kwargs
-
-
-# -- load validation (issue 14 §2): every bad file is a named error, never a traceback ------------
-def _metadata_of(path: Path, text: str, where: str) -> dict:
-    """The metadata JSON object of a recording file, or a RecordingError naming the file and ``where``."""
-    try:
-        meta = json.loads(text)
-    except ValueError as exc:  # JSONDecodeError
-        raise RecordingError(f"{path}: {where} is not valid JSON (truncated or edited?): {exc}") from exc
-    if not isinstance(meta, dict):
-        raise RecordingError(f"{path}: {where} must be a JSON object, got {type(meta).__name__}")
-    return meta
-
-
-def _checked(path: Path, build):
-    """``build()`` with its errors naming ``path``: a DynIdError keeps its class, anything else from
-    malformed contents (wrong types or shapes) becomes a RecordingError."""
-    try:
-        return build()
-    except DynIdError as exc:
-        try:
-            named = type(exc)(f"{path}: {exc}")
-        except TypeError:  # an error class with a different constructor: keep it as it is
-            raise exc from None
-        raise named from exc
-    except (TypeError, ValueError, KeyError, AttributeError) as exc:
-        raise RecordingError(f"{path}: malformed recording contents: {type(exc).__name__}: {exc}") from exc
 
 
 # -- CSV reading ---------------------------------------------------------------------------------
