@@ -9,7 +9,8 @@ import json
 from pathlib import Path
 
 from dynid_env import paper_setup
-from dynid_env.cli._common import add_noise_options, add_output_option, add_robot_options, noise_variances
+from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, limit_overrides,
+                                   noise_variances)
 from dynid_env.cli._log_options import add_log_options
 
 
@@ -72,7 +73,7 @@ def register(sub) -> None:
                     "JSON (estimates, covariance, relative std, processing settings) and torque plots.",
     )
     p.add_argument("recordings", nargs="+", help="recording files (.npz or .csv, see docs/data-format.md)")
-    add_robot_options(p, default_help="the robot the recordings name in their metadata, else planar2")
+    add_robot_options(p, default_help="the robot the recordings name in their metadata, else planar2", limits=True)
     p.add_argument("--model", choices=("auto", "paper", "base", "standard"), default="auto",
                    help="parameter set: the paper's 9 (planar2 only), numerical base parameters, standard; "
                         "'auto' = paper for planar2, base otherwise [auto]")
@@ -145,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
     kind = args.model if args.model != "auto" else default_model_kind(robot)
     if args.model == "auto" and kind == "paper" and "offset" in args.friction:
         kind = "base"  # the paper's 9 parameters have no offset term
-    model = resolve_model(robot, kind, tip_link=tip_link, friction=args.friction)
+    model = resolve_model(robot, kind, tip_link=tip_link, friction=args.friction, limits=limit_overrides(args))
     sigma2 = noise_variances(args, model.n_dof, robot=robot)
     sigma2 = None if sigma2 is None else np.array(sigma2)
     nc = None

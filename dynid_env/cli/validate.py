@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from dynid_env.cli._common import add_output_option, add_robot_options
+from dynid_env.cli._common import add_output_option, add_robot_options, limit_overrides
 
 
 def register(sub) -> None:
@@ -23,7 +23,7 @@ def register(sub) -> None:
     p.add_argument("result", help="result JSON written by `dynid identify`")
     p.add_argument("recording", help="recording of the validation trajectory")
     add_robot_options(p, default_help="the robot the result names; give it to use another copy of the URDF "
-                                      "(the parameters must match)")
+                                      "(the parameters must match)", limits=True)
     add_output_option(p, None, "also write the validation JSON (RMS per joint, residuals) to this file")
     p.add_argument("--processed", action="store_true",
                    help="validate on data processed like the identification (averaged, filtered) instead of raw samples")
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     robot = args.robot or spec["robot"]
     tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
     model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link,
-                          friction=spec.get("friction", DEFAULT_FRICTION))
+                          friction=spec.get("friction", DEFAULT_FRICTION), limits=limit_overrides(args))
     if list(model.param_names) != list(result.param_names):
         where = f"-r/--robot {args.robot!r}" if args.robot else "the model"
         raise InputError(f"the result's parameters {result.param_names} do not match those of {where}: "

@@ -82,20 +82,22 @@ def default_model_kind(robot: str) -> str:
 
 
 def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: str | None = None,
-                  friction=DEFAULT_FRICTION) -> LinearModel:
+                  friction=DEFAULT_FRICTION, limits: dict | None = None) -> LinearModel:
     """The linear model to identify: ``kind`` = ``"paper"`` (planar2's 9 parameters, paper §4.1),
     ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks).
     ``friction`` (:func:`parse_friction`) adds the Coulomb offset ``OFF`` per joint with ``"offset"``;
     a result records it (``model["friction"]``) so that validation rebuilds the same model.
 
     The model's ``spec`` is ``ModelSpec(robot, kind, tip_link)`` and its ``theta`` the robot's
-    nominal (URDF) parameters in that parameter set: the truth of a simulation.
+    nominal (URDF) parameters in that parameter set: the truth of a simulation.  ``limits`` are
+    :func:`~dynid_env.model.robots.load_robot`'s overrides (e.g. ``{"velocity": {"j3": "unlimited"}}``
+    for a URDF with a zero limit).
     """
     from dynid_env.model.robots import load_robot
 
     spec = ModelSpec(robot=str(robot), kind=kind, tip_link=tip_link)  # checks kind
     terms = parse_friction(friction)
-    robot_model = load_robot(robot, tip_link=tip_link, coulomb_offset="offset" in terms)
+    robot_model = load_robot(robot, tip_link=tip_link, coulomb_offset="offset" in terms, limits=limits)
     if kind == "paper" and "offset" in terms:
         raise InputError("the paper's 9 parameters have no Coulomb offset; use kind='base' with friction "
                          "'viscous,coulomb,offset'")

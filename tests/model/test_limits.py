@@ -94,3 +94,17 @@ def test_cli_limit_spelling(tmp_path, capsys):
     assert main(["model", "-r", path, "--limit", "velocity:j2=unlimited"]) == 0
     assert main(["model", "-r", path, "--limit", "velocity:j2"]) == 2
     assert "--limit: expected KIND[:JOINT]=VALUE" in capsys.readouterr().err
+
+
+def test_identify_and_validate_take_the_limit_spelling_too(tmp_path, capsys):
+    from dynid_env.identification.identify import resolve_model
+
+    path = arm(tmp_path, '<limit lower="-3" upper="3" velocity="4" effort="0"/>')
+    with pytest.raises(UrdfError, match="effort"):
+        resolve_model(path, "base")
+    model = resolve_model(path, "base", limits={"effort": {"j2": "unlimited"}})
+    assert model.n_dof == 2
+    for command in ("identify", "validate"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert "--limit KIND[:JOINT]=VALUE" in capsys.readouterr().out
