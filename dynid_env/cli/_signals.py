@@ -18,7 +18,7 @@ from __future__ import annotations
 import signal
 import threading
 
-from dynid_env.errors import SafetyStop
+from dynid_env.errors import SafetyStop, StopReason
 
 __all__ = ["SignalStop", "StopOnSignal", "STOP_SIGNALS"]
 
@@ -78,11 +78,11 @@ class StopOnSignal:
 
     def _halt(self):
         sup, name = self._supervisor, self._signals.name
-        sup.emergency_stop("interrupted", f"signal {name} received")  # zero torque, then DISABLE
-        stops = [e for e in sup.events if str(e.reason) == "interrupted"]
+        sup.emergency_stop(StopReason.INTERRUPTED, f"signal {name} received")  # zero torque, then DISABLE
+        stops = [e for e in sup.events if e.reason == StopReason.INTERRUPTED]
         t = float(stops[-1].t) if stops else 0.0
         detail = stops[-1].detail if stops else f"signal {name} received"
-        exc = SafetyStop(f"signal {name}: stopped at t = {t:.6g} s: {detail}", reason="interrupted")
+        exc = SafetyStop(f"signal {name}: stopped at t = {t:.6g} s: {detail}", reason=StopReason.INTERRUPTED)
         exc.t, exc.detail = t, detail
         raise exc
 

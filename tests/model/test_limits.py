@@ -108,3 +108,40 @@ def test_identify_and_validate_take_the_limit_spelling_too(tmp_path, capsys):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         assert "--limit KIND[:JOINT]=VALUE" in capsys.readouterr().out
+
+
+def wide_copy(tmp_path) -> str:
+    """planar2's URDF with 10x its velocity and effort limits: the edit the fault matrix made."""
+    text = Path(builtin_urdf_path("planar2")).read_text().replace('velocity="5.2"', 'velocity="52"')
+    path = tmp_path / "wide.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def test_collect_never_takes_the_limits_from_the_trajectory_file(tmp_path, capsys, monkeypatch):
+    import dynid_env.backends as backends
+    from dynid_env.trajectory.fourier import FourierTrajectory
+
+    started = []
+    monkeypatch.setattr(backends, "get_backend_class", lambda name: started.append(name))
+    fast = FourierTrajectory(a=[[6.0], [0.0]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=20.0)  # |dq| = 6 > 5.2
+    wide = wide_copy(tmp_path)
+    edited = fast.save_json(tmp_path / "fast.json", metadata={"robot": wide})
+    out = tmp_path / "rec.npz"
+    for extra in ([], ["-r", "planar2"]):
+        assert main(["collect", str(edited), "-o", str(out), "--quiet", *extra]) == 2
+        err = capsys.readouterr().err
+        assert f"designed for robot {str(Path(wide).resolve())!r}, but this run is on 'planar2'" in err
+    assert started == [] and not out.exists()
+
+
+def test_collect_with_planar2_by_path_keeps_the_acceleration_limit(tmp_path, capsys):
+    from dynid_env.trajectory.fourier import FourierTrajectory
+
+    # |dq| = a = 0.8 rad/s < 5.2, |ddq| = a * 2 pi / T = 10 rad/s^2 > 4.5: only the acceleration limit refuses it
+    jerky = FourierTrajectory(a=[[0.8], [0.0]], b=[[0.0], [0.0]], q0=[0.0, 0.0], period=0.5)
+    path = jerky.save_json(tmp_path / "jerky.json")
+    assert main(["collect", str(path), "-r", builtin_urdf_path("planar2"), "-o", str(tmp_path / "r.npz"),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "acceleration" in err and "joint 1" in err and not (tmp_path / "r.npz").exists()
