@@ -129,10 +129,12 @@ def main(argv=None) -> int:
           f"(zero torque first in {sum(r['zero'] for r in moving)}/{len(moving)}), exit 143 in "
           f"{sum(r['exit'] == 143 for r in moving)}/{len(moving)}")
     if idle:
-        late = [r for r in idle if r["commands"]]  # signal noted before the first step: stopped at once
-        print(f"  before moving: exits {sorted({r['exit'] for r in idle})}; {len(late)} of them got as far as "
-              f"RESET/ENABLE and stopped at the first step ({sum(r['disable'] for r in late)} with a DISABLE); "
-              f"the others never commanded anything")
+        never = [r for r in idle if not r["commands"]]
+        late = [r for r in idle if r["commands"]]  # noted before the first step, stopped at it
+        print(f"  before it moved: {len(never)} never commanded anything (exits {sorted({r['exit'] for r in never})}: "
+              f"still importing, no backend yet, the default action ended them)"
+              + (f"; {len(late)} stopped at the first step ({sum(r['disable'] for r in late)} with a DISABLE, "
+                 f"exits {sorted({r['exit'] for r in late})})" if late else ""))
     if args.json:
         print(json.dumps(results, indent=1))
     return 0 if len(ok_moving) == len(moving) else 1
