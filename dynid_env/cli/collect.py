@@ -39,10 +39,9 @@ __all__ = ["register", "run", "parse_noise", "robot_for_trajectory"]
 import argparse
 import math
 import sys
-
-from dynid_env import paper_setup
 from pathlib import Path
 
+from dynid_env import paper_setup
 from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
                                    limit_overrides, noise_variances, parse_noise_level)
 from dynid_env.cli._signals import SignalStop, StopOnSignal
@@ -147,8 +146,7 @@ def run(args) -> int:
                 rec = run_supervised(supervisor, trajectory, model=model, periods=args.periods,
                                      controller=controller, log_rate=args.log_rate, seed=args.seed,
                                      progress=progress,
-                                     metadata={"trajectory_file": args.trajectory, "noise": noise_text,
-                                               "robot": robot})
+                                     metadata={"trajectory_file": args.trajectory, "noise": noise_text})
         except DynIdError as exc:
             partial = getattr(exc, "partial_recording", None)
             exc.saved_path = None
