@@ -35,8 +35,10 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dynid_env.experiment.log_import import check_units, describe_import, load_foreign_csv, load_mapping
+    from dynid_env.files import check_writable
     from dynid_env.model.robots import load_robot, robot_reference
 
+    check_writable(args.out, what="-o/--out")  # before reading a large log
     mapping = load_mapping(args.mapping)
     robot = args.robot or mapping.get("metadata", {}).get("robot")
     rec = load_foreign_csv(args.log, mapping, sampling_tolerance=args.sampling_tolerance)

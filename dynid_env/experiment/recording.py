@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env.files import atomic_write
 from dynid_env.errors import NonFiniteError, RecordingError, ShapeError
 from dynid_env.json_safe import to_jsonable
 from dynid_env.experiment.recording_checks import checked_build, metadata_of, read_npz_arrays
@@ -240,7 +241,7 @@ class Recording:
             arrays[f"extra_{name}"] = value
         if self.period_boundaries is not None:
             arrays["period_boundaries"] = self.period_boundaries
-        with open(path, "wb") as fh:
+        with atomic_write(path, "wb") as fh:  # a crash or a full disk never leaves a torn file
             np.savez_compressed(fh, **arrays)
         return path
 
@@ -282,7 +283,7 @@ class Recording:
         meta = {"metadata": to_jsonable(self.metadata), "joint_names": self.joint_names,
                 "period_boundaries": None if self.period_boundaries is None else self.period_boundaries.tolist(),
                 "extras": list(self.extras)}
-        with open(path, "w", newline="") as fh:
+        with atomic_write(path, "w", newline="") as fh:
             fh.write(f"# {FORMAT} v{FORMAT_VERSION}\n")
             fh.write(f"# {json.dumps(meta)}\n")
             writer = csv.writer(fh)

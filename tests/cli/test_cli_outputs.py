@@ -86,3 +86,13 @@ def test_collect_on_a_full_disk_saves_to_the_temporary_folder(tmp_path, capsys, 
     kept = list(spare.glob("dynid-collect-*.npz"))
     assert len(kept) == 1 and str(kept[0]) in err and Recording.load(kept[0]).metadata["complete"] is True
     assert list(out_dir.iterdir()) == []  # no torn file, no temporary file left
+
+
+def test_import_refuses_before_reading_the_log(tmp_path, blocker, capsys, monkeypatch):
+    import dynid_env.experiment.log_import as log_import
+
+    monkeypatch.setattr(log_import, "load_mapping", lambda path: pytest.fail("the mapping was read"))
+    log = tmp_path / "log.csv"
+    log.write_text("t,q\n0,0\n")
+    assert main(["import", str(log), "-m", str(tmp_path / "map.toml"), "-o", str(blocker / "rec.npz")]) == 2
+    one_error_line(capsys, "-o/--out")
