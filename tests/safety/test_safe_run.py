@@ -101,7 +101,8 @@ def test_a_controller_crash_still_makes_the_arm_safe(planar2, traj, tmp_path):
 
 
 def test_an_unwritable_path_keeps_the_recording_on_the_exception(planar2, traj, tmp_path):
-    out = tmp_path / "no" / "such" / "dir" / "run.npz"
+    (tmp_path / "a_file").write_text("not a folder")
+    out = tmp_path / "a_file" / "run.npz"  # a missing folder would be created; one under a file cannot
     with pytest.raises(SafetyStop) as info:
         run_supervised(FaultAt(planar2, k_fault=500), traj, periods=1, out_path=out)
     exc = info.value
