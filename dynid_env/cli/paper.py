@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "summary_lines"]
 
 import argparse
 import sys
@@ -26,13 +26,15 @@ def register(sub) -> None:
     p.add_argument("--starts", type=int, default=None, help="design starts per criterion [8; quick: 2]")
     p.add_argument("--source", choices=("pybullet", "model"), default="pybullet",
                    help="identification data from the simulated arm or from the model itself [pybullet]")
+    p.add_argument("--coverage-runs", type=int, default=None, metavar="N",
+                   help="re-simulations of the F4 experiment for Table 4's coverage check of the two standard "
+                        "deviations [10; quick: 4; 0 skips it]")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from dynid_env.paper.identification_study import PAPER_TABLE4, PAPER_TABLE6
     from dynid_env.paper.report import run_paper
 
     from dynid_env.files import check_writable
@@ -43,20 +45,51 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    s = run_paper(args.out, quick=args.quick, seed=args.seed, starts=args.starts, source=args.source, progress=say)
-    med = s["design"].get("medians", {})
+    s = run_paper(args.out, quick=args.quick, seed=args.seed, starts=args.starts, source=args.source,
+                  coverage_runs=args.coverage_runs, progress=say)
     print(f"dynid paper{' --quick' if args.quick else ''}: report in {args.out}/README.md ({s['wall_time']:.0f} s)")
-    if med:
-        print("  design medians over starts: " + ", ".join(f"{k} {v:.4g}" for k, v in med.items()))
-    t4 = s["identification"].get("table4", {})
-    if t4:
-        print("  mean relative std of the WLS estimates (%): "
-              + ", ".join(f"{k} {v['mean_rel_std']:.3g}" for k, v in t4.items())
-              + "  (paper: " + ", ".join(f"{k} {v[-1]:g}" for k, v in PAPER_TABLE4.items()) + ")")
-        worst_z = max(abs(z) for v in t4.values() for z in v["z"])
-        print(f"  largest |estimate - truth| / std over all criteria and parameters: {worst_z:.2f}")
-    t6 = s["identification"].get("table6", {})
-    if t6:
-        print("  validation RMS per joint (N m): " + ", ".join(f"{x:.4g}" for x in t6["validation_raw"])
-              + "  (paper: " + ", ".join(f"{x:g}" for x in PAPER_TABLE6["validation"]) + ")")
+    for line in summary_lines(s):
+        print("  " + line)
     return 0
+
+
+def summary_lines(s: dict) -> list[str]:
+    """The lines ``dynid paper`` prints from its summary (also used by ``benchmarks/paper_figures.py``)."""
+    from dynid_env.paper.identification_study import PAPER_TABLE4, PAPER_TABLE6
+    from dynid_env.paper.like_for_like import PAPER_ABSTRACT
+
+    out = []
+    med = s["design"].get("medians", {})
+    if med:
+        out.append("design medians over starts: " + ", ".join(f"{k} {v:.4g}" for k, v in med.items()))
+    ident = s["identification"]
+    t4 = ident.get("table4", {})
+    if t4:
+        paper = "  (paper: " + ", ".join(f"{k} {v[-1]:g}" for k, v in PAPER_TABLE4.items()) + ")"
+        out.append("mean relative std (%), the estimator's: "
+                   + ", ".join(f"{k} {v['mean_rel_std']:.3g}" for k, v in t4.items()))
+        out.append("mean relative std (%), the paper's recipe: "
+                   + ", ".join(f"{k} {v['mean_rel_std_recipe']:.3g}" for k, v in t4.items()) + paper)
+        worst_z = max(abs(z) for v in t4.values() for z in v["z"])
+        out.append(f"largest |estimate - truth| / std over all criteria and parameters: {worst_z:.2f}")
+    c = ident.get("coverage")
+    if c:
+        out.append(f"coverage, {c['runs']} re-simulations of F4: {c['honest']:.0%} of estimates within 2 std "
+                   f"(the estimator's), {c['recipe']:.0%} (the recipe's); calibrated: {c['expected']:.0%}")
+    t6 = ident.get("table6", {})
+    if t6:
+        out.append("validation RMS per joint (N m), raw: " + ", ".join(f"{x:.4g}" for x in t6["validation_raw"])
+                   + "  (noise only: " + ", ".join(f"{x:.4g}" for x in t6["noise_only_raw"]) + ")")
+        out.append("validation RMS per joint (N m), processed: "
+                   + ", ".join(f"{x:.4g}" for x in t6["validation_processed"])
+                   + "  (noise only: " + ", ".join(f"{x:.4g}" for x in t6["noise_only_processed"])
+                   + "; paper: " + ", ".join(f"{x:g}" for x in PAPER_TABLE6["validation"]) + ")")
+    ab = ident.get("abstract")
+    if ab:
+        h, r = ab["figures"]["honest std, processed RMS"], ab["figures"]["recipe std, processed RMS"]
+        out.append(f"abstract: mean rel. std F1 - F4 {h['mean_rel_std_F1_minus_F4']:.3g}, F3 - F4 "
+                   f"{h['mean_rel_std_F3_minus_F4']:.3g} (recipe: {r['mean_rel_std_F1_minus_F4']:.3g}, "
+                   f"{r['mean_rel_std_F3_minus_F4']:.3g}); mean RMS validation - F4 "
+                   f"{h['mean_rms_validation_minus_F4']:.3g}  (paper: "
+                   + ", ".join(f"{v:g}" for v in PAPER_ABSTRACT.values()) + ")")
+    return out

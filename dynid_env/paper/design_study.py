@@ -6,8 +6,10 @@ model of the planar 2-DOF arm, N = 5 harmonics, T = 20 s, 100 Hz (M = 2000), |q|
 0.0499) N²m², q = dq = ddq = 0 at t0.
 
 * Table 2: F1 (cond) and F2 (-log det) of the optima of F1, F2 and F3 (goal
-  attainment with goals taken from the best single-criterion optima, as the
-  paper says it did).
+  attainment with the paper's goals :data:`~dynid_env.paper_setup.F3_GOALS` = (8, -75), "in
+  Table 2, we selected omega1 = 8 and omega2 = -75"), and the variant "F3 own optima" whose goals
+  are this run's best F1 and F2 optima (the paper says its goals "were obtained from the
+  optimization results of the former criterion").
 * Table 3: F3 with goals (5, -70), F4 with omega2 = -75 and with omega2 = -70.
 * Figure 5: cond(W) of the F4 optimum versus the number of trajectory points M
   used to sample one period (the paper plots the same quantity without
@@ -29,6 +31,7 @@ import numpy as np
 
 from dynid_env import paper_setup
 from dynid_env.design.optimizer import design_trajectory
+from dynid_env.files import atomic_write, write_text
 from dynid_env.trajectory.fourier import TrajectoryLimits, time_grid
 from dynid_env.trajectory.plot import plot_trajectory
 
@@ -103,17 +106,19 @@ def run_design_study(out_dir, *, starts: int = 8, seed: int = 0, quick: bool = F
     results["F2"] = run("F2 dopt", "dopt")
     goal_f1 = float(np.min(results["F1"].values("cond")))
     goal_f2 = float(np.min(results["F2"].values("dopt")))
-    results["F3"] = run("F3 goals from F1/F2 optima", "goal_attainment",
-                        {"goal_cond": goal_f1, "goal_dopt": goal_f2})
+    results["F3"] = run(f"F3 paper goals {paper_setup.F3_GOALS}", "goal_attainment",
+                        {"goal_cond": paper_setup.F3_GOALS[0], "goal_dopt": paper_setup.F3_GOALS[1]})
+    results["F3 own optima"] = run("F3 goals from F1/F2 optima", "goal_attainment",
+                                   {"goal_cond": goal_f1, "goal_dopt": goal_f2})
     results["F3 (5, -70)"] = run("F3 (5, -70)", "goal_attainment", {"goal_cond": 5.0, "goal_dopt": -70.0})
     results["F4 omega2=-75"] = run("F4 -75", "cond_dopt", {"omega2": paper_setup.F4_DOPT_BOUND})
     results["F4 omega2=-70"] = run("F4 -70", "cond_dopt", {"omega2": -70.0})
 
     files = []
-    table2 = _table(results, PAPER_TABLE2, ["F1", "F2", "F3"])
+    table2 = _table(results, PAPER_TABLE2, ["F1", "F2", "F3", "F3 own optima"])
     table3 = _table(results, PAPER_TABLE3, ["F3 (5, -70)", "F4 omega2=-75", "F4 omega2=-70"])
-    notes2 = (f"F3 goals from the best single-criterion optima: F1* = {goal_f1:.4f}, F2* = {goal_f2:.4f} "
-              f"(weights |goal|). The paper used goals {paper_setup.F3_GOALS}.")
+    notes2 = (f"F3: the paper's goals {paper_setup.F3_GOALS} (weights |goal|). 'F3 own optima': goals from "
+              f"this run's best single-criterion optima, F1* = {goal_f1:.4f}, F2* = {goal_f2:.4f} (no paper column).")
     files += _write_table(out / "table2", "Table 2. F1 = cond(W) and F2 = -log det(W^T Sigma^-1 W) of each "
                           "criterion's optima", table2, notes2)
     files += _write_table(out / "table3", "Table 3. Influence of the goal / constraint values", table3,
@@ -135,6 +140,8 @@ def run_design_study(out_dir, *, starts: int = 8, seed: int = 0, quick: bool = F
         "F4 cond": float(np.median(f4.values("cond"))),
         "F4 dopt (every start)": float(np.max(f4.values("dopt"))),
     }
+    f3 = results["F3"]
+    medians_f3 = {"F3 cond": float(np.median(f3.values("cond"))), "F3 dopt": float(np.median(f3.values("dopt")))}
     worst = {
         "grid_violation": max(s.grid["max_violation"] for r in results.values() for s in r.starts),
         "fine_relative_violation": max(s.fine["relative_violation"] for r in results.values() for s in r.starts),
@@ -142,12 +149,13 @@ def run_design_study(out_dir, *, starts: int = 8, seed: int = 0, quick: bool = F
     }
     times = {k: float(np.median([s.wall_time for s in r.starts])) for k, r in results.items()}
     summary = {"setup": {**setup, "sigma2_used": sigma2.tolist(), "starts": int(starts), "seed": int(seed), "quick": bool(quick)},
-               "table2": table2, "table3": table3, "medians": medians, "targets": TARGETS,
+               "table2": table2, "table3": table3, "medians": medians, "medians_f3": medians_f3,
+               "f3_own_goals": [goal_f1, goal_f2], "targets": TARGETS,
                "targets_met": {k: medians[k] <= TARGETS[k] for k in TARGETS}, "worst_constraints": worst,
                "median_start_time_s": times, "columns": {k: r.to_dict() for k, r in results.items()},
                "files": files, "wall_time": time.perf_counter() - t_start}
     path = out / "summary.json"
-    path.write_text(json.dumps(summary, indent=2, default=_json_default))
+    write_text(path, json.dumps(summary, indent=2, default=_json_default))
     summary["files"].append(str(path))
     return summary
 
@@ -161,15 +169,15 @@ def _table(results, paper, columns):
             starts = results[c].starts
             row[f"{c} F1"] = float(starts[i].criteria["cond"]) if i < len(starts) else None
             row[f"{c} F2"] = float(starts[i].criteria["dopt"]) if i < len(starts) else None
-            p = paper[c][i] if i < len(paper[c]) else (None, None)
+            p = paper[c][i] if i < len(paper.get(c, ())) else (None, None)
             row[f"{c} F1 paper"], row[f"{c} F2 paper"] = p
         rows.append(row)
     med = {"trajectory": "median"}
     for c in columns:
         med[f"{c} F1"] = float(np.median(results[c].values("cond")))
         med[f"{c} F2"] = float(np.median(results[c].values("dopt")))
-        med[f"{c} F1 paper"] = float(np.median([p[0] for p in paper[c]]))
-        med[f"{c} F2 paper"] = float(np.median([p[1] for p in paper[c]]))
+        med[f"{c} F1 paper"] = float(np.median([p[0] for p in paper[c]])) if c in paper else None
+        med[f"{c} F2 paper"] = float(np.median([p[1] for p in paper[c]])) if c in paper else None
     rows.append(med)
     return rows
 
@@ -184,7 +192,7 @@ def _fmt(v):
 
 def _write_table(stem: Path, title: str, rows, note: str):
     keys = list(rows[0].keys())
-    with open(stem.with_suffix(".csv"), "w", newline="") as fh:
+    with atomic_write(stem.with_suffix(".csv"), newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         for r in rows:
@@ -194,7 +202,7 @@ def _write_table(stem: Path, title: str, rows, note: str):
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r[k]) for k in keys) + " |")
     lines += ["", note, ""]
-    stem.with_suffix(".md").write_text("\n".join(lines))
+    write_text(stem.with_suffix(".md"), "\n".join(lines))
     return [str(stem.with_suffix(".csv")), str(stem.with_suffix(".md"))]
 
 

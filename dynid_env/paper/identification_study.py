@@ -12,13 +12,18 @@ paper's 9 base parameters (:class:`~dynid_env.model.planar2_paper.Planar2PaperMo
 3. **Identification** (Table 4): each trajectory is run for ``periods``
    periods, the first is dropped, the rest averaged, low-passed (2nd order,
    5 Hz, zero phase) and differentiated analytically through the reference;
-   WLS with :math:`\hat\Sigma / K` gives :math:`p_b` and the relative standard
-   deviations (in %).
+   WLS with :math:`\hat\Sigma / K` gives :math:`p_b` and the estimator's relative
+   standard deviations (in %), shown beside the paper's recipe (post-processing
+   residual variances divided by ``K`` again, see :mod:`dynid_env.paper.like_for_like`)
+   and a coverage check over re-simulations of the F4 experiment.  F3 uses the
+   paper's goals (8, -75); "F3 own optima" the run's own F1/F2 optima.
 4. **Noise sensitivity** (Table 5): the F2 and F4 estimates with the assumed
    noise (5.0832, 0.0499), (0.0516, 0.0161) and (8, 1).
 5. **Validation** (Table 6, Figures 7 and 8): the F4 estimate predicts the
    torques of its own and of a different (the F1) trajectory from the measured
-   positions; RMS per joint on raw samples.
+   positions; RMS per joint on raw and on processed torque (the paper's), each
+   beside the RMS the sensor noise alone leaves.
+6. **The abstract's statistics**, computed from Tables 4 and 6.
 
 Each table is written as Markdown and CSV with the paper's numbers beside the
 simulated ones; the truth is known in simulation and shown too.  The data
@@ -37,7 +42,10 @@ import numpy as np
 
 from dynid_env import paper_setup
 from dynid_env.errors import InputError
-from dynid_env.identification.identify import identify, resolve_model
+from dynid_env.files import atomic_write, write_text
+from dynid_env.paper.like_for_like import (ABSTRACT_FORMULAS, abstract_statistics, filter_noise_gain, noise_only_rms,
+                                           recipe_covariance, relative_std, rms_sampling_spread)
+from dynid_env.identification.identify import build_data, identify, resolve_model
 from dynid_env.validation.torque_validation import plot_torques, validate_model, validation_settings
 from dynid_env.identification.noise import characterise_noise, plot_noise, raw_settings
 from dynid_env.processing.pipeline import ProcessingSettings, process_recording
@@ -77,7 +85,11 @@ PAPER_TABLE6 = {"F4": (0.227, 0.127), "validation": (0.235, 0.195)}
 
 CRITERIA = {"F1": ("F1", None), "F2": ("F2", None),
             "F3": ("F3", {"goal_cond": paper_setup.F3_GOALS[0], "goal_dopt": paper_setup.F3_GOALS[1]}),
-            "F4": ("F4", {"omega2": paper_setup.F4_DOPT_BOUND})}
+            "F4": ("F4", {"omega2": paper_setup.F4_DOPT_BOUND}),
+            # the variant: goals from this run's own F1 and F2 optima (set when designing)
+            "F3 own optima": ("F3", None)}
+#: Table 4's columns with a paper column
+PAPER_LABELS = ("F1", "F2", "F3", "F4")
 
 
 def random_trajectory(limits, *, seed: int = 0, n_harmonics: int = paper_setup.N_HARMONICS, period: float = PERIOD,
@@ -130,7 +142,7 @@ def _criteria_of(pm, trajectory, sigma2) -> dict:
 
 
 def _write_table(out: Path, stem: str, header: list, rows: list, title: str, note: str = "") -> None:
-    with open(out / f"{stem}.csv", "w", newline="") as f:
+    with atomic_write(out / f"{stem}.csv", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(rows)
@@ -146,12 +158,116 @@ def _write_table(out: Path, stem: str, header: list, rows: list, title: str, not
     lines.append("| " + " | ".join(header) + " |")
     lines.append("|" + "|".join("---" if i == 0 else "---:" for i in range(len(header))) + "|")
     lines += ["| " + " | ".join(fmt(x) for x in r) + " |" for r in rows]
-    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    write_text(out / f"{stem}.md", "\n".join(lines) + "\n")
+
+
+def _recipe(pm, processed, result) -> dict:
+    """The paper's standard deviations for one criterion: residual variances after processing, / K."""
+    data = build_data(pm, processed)
+    k = int(processed.n_periods)
+    cov, s2_post = recipe_covariance(data.W, data.tau - data.W @ result.theta, pm.n_dof, k)
+    # the same recipe with the paper's own stated post-processing variances and its 15 periods
+    cov_p, _ = recipe_covariance(data.W, None, pm.n_dof, paper_setup.PERIODS_AVERAGED,
+                                 sigma2_post=paper_setup.POST_PROCESSING_SIGMA2)
+    rel, rel_p = relative_std(cov, result.theta), relative_std(cov_p, result.theta)
+    return {"sigma2_post": s2_post.tolist(), "periods_averaged": k, "rel_std_recipe": rel.tolist(),
+            "mean_rel_std_recipe": float(np.mean(rel)), "rel_std_recipe_paper_sigma": rel_p.tolist(),
+            "mean_rel_std_recipe_paper_sigma": float(np.mean(rel_p))}
+
+
+def _write_table4(out: Path, results: dict, recipe: dict, truth, source: str, periods: int) -> None:
+    labels = list(results)
+    header = ["index", "truth"]
+    for label in labels:
+        header += [f"{label} p_b", f"{label} z"]
+    header += [f"paper {label} p_b" for label in PAPER_LABELS]
+    rows = []
+    for k in range(len(truth)):
+        row = [f"p{k + 1}", float(truth[k])]
+        for label in labels:
+            row += [float(results[label].theta[k]), float(results[label].z_scores()[k])]
+        rows.append(row + [PAPER_TABLE4[label][0][k] for label in PAPER_LABELS])
+    k_avg = periods - 1
+    _write_table(out, "table4", header, rows, "Table 4: identified parameters",
+                 f"Simulated ({source}), WLS on {k_avg} averaged periods; z = (estimate - truth) / honest std. "
+                 f"F3: the paper's goals {paper_setup.F3_GOALS}; 'F3 own optima': goals from this run's F1/F2 optima.")
+    header_s = ["index"]
+    for label in labels:
+        header_s += [f"{label} honest", f"{label} recipe"] + ([f"{label} paper"] if label in PAPER_TABLE4 else [])
+    rows_s = []
+    for k in range(len(truth)):
+        row = [f"p{k + 1}"]
+        for label in labels:
+            row += [float(results[label].rel_std[k]), recipe[label]["rel_std_recipe"][k]]
+            row += [PAPER_TABLE4[label][1][k]] if label in PAPER_TABLE4 else []
+        rows_s.append(row)
+    mean = ["mean"]
+    for label in labels:
+        mean += [float(np.mean(results[label].rel_std)), recipe[label]["mean_rel_std_recipe"]]
+        mean += [PAPER_TABLE4[label][2]] if label in PAPER_TABLE4 else []
+    mean_p = ["mean, recipe with the paper's sigma2 post / 15"]
+    for label in labels:
+        mean_p += ["", recipe[label]["mean_rel_std_recipe_paper_sigma"]] + ([""] if label in PAPER_TABLE4 else [])
+    rows_s += [mean, mean_p]
+    post = ", ".join(f"{label} ({r['sigma2_post'][0]:.4g}, {r['sigma2_post'][1]:.4g})" for label, r in recipe.items())
+    _write_table(out, "table4_std", header_s, rows_s, "Table 4 (continued): relative standard deviations (%)",
+                 f"'honest': the estimator's, from (W^T Sigma^-1 W)^-1 with Sigma = sigma^2 / K per raw-sample "
+                 f"variance sigma^2 measured on the random trajectory and K = {k_avg} averaged periods. 'recipe': "
+                 f"the paper's - Sigma = the residual variances after processing, divided by K again (post-"
+                 f"processing residual variances here: {post}; the paper's: {paper_setup.POST_PROCESSING_SIGMA2}). "
+                 f"Processing has already divided the noise by K and by the filter's 1/g, so the recipe counts "
+                 f"the averaging twice; see table4_coverage for which of the two the estimates obey.")
+    with atomic_write(out / "table4.csv", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["parameter", "criterion", "truth", "estimate", "z", "rel_std_honest", "rel_std_recipe",
+                    "rel_std_recipe_paper_sigma", "paper_estimate", "paper_rel_std"])
+        for label in labels:
+            r, rc = results[label], recipe[label]
+            for k in range(len(truth)):
+                paper = PAPER_TABLE4.get(label)
+                w.writerow([f"p{k + 1}", label, float(truth[k]), float(r.theta[k]), float(r.z_scores()[k]),
+                            float(r.rel_std[k]), rc["rel_std_recipe"][k], rc["rel_std_recipe_paper_sigma"][k],
+                            paper[0][k] if paper else "", paper[1][k] if paper else ""])
+    tables = [(out / f"{stem}.md").read_text() for stem in ("table4", "table4_std")]
+    write_text(out / "table4.md", "\n".join(tables))
+    (out / "table4_std.md").unlink()
+    (out / "table4_std.csv").unlink()
+
+
+def _coverage(pm, trajectory, n_runs: int, *, periods, noise_std, sigma2, settings, seed, source) -> dict:
+    """Re-simulate one experiment ``n_runs`` times (new noise) and count the estimates within
+    +-2 honest and +-2 recipe standard deviations of the truth."""
+    truth = pm.theta
+    z_h, z_r = [], []
+    for n in range(int(n_runs)):
+        rec = simulate_recording(trajectory, periods=periods, noise_std=noise_std, seed=seed + n, source=source,
+                                 paper_model=pm)
+        proc = process_recording(rec, settings)
+        res = identify(proc, pm, settings, "wls", sigma2=sigma2)
+        data = build_data(pm, proc)
+        cov_r, _ = recipe_covariance(data.W, data.tau - data.W @ res.theta, pm.n_dof, int(proc.n_periods))
+        z_h.append((res.theta - truth) / res.std)
+        z_r.append((res.theta - truth) / np.sqrt(np.diag(cov_r)))
+    z_h, z_r = np.array(z_h), np.array(z_r)
+    return {"criterion": "F4", "runs": int(n_runs), "seeds": [int(seed + n) for n in range(int(n_runs))],
+            "estimates": int(z_h.size), "honest": float(np.mean(np.abs(z_h) <= 2.0)),
+            "recipe": float(np.mean(np.abs(z_r) <= 2.0)), "expected": 0.9545,
+            "rms_z_honest": float(np.sqrt(np.mean(z_h ** 2))), "rms_z_recipe": float(np.sqrt(np.mean(z_r ** 2)))}
+
+
+def _write_coverage(out: Path, c: dict) -> None:
+    rows = [["honest (the estimator's)", c["honest"], c["rms_z_honest"]],
+            ["recipe (the paper's)", c["recipe"], c["rms_z_recipe"]]]
+    _write_table(out, "table4_coverage", ["standard deviation", "fraction within +-2 std of the truth", "RMS of z"],
+                 rows, "Table 4 (coverage): which standard deviation the estimates obey",
+                 f"{c['runs']} re-simulations of the {c['criterion']} experiment (new sensor noise, seeds "
+                 f"{c['seeds'][0]}..{c['seeds'][-1]}), {c['estimates']} estimates in all, z = (estimate - truth) / std. "
+                 f"A calibrated std puts {c['expected']:.1%} within +-2 std and gives RMS z = 1.")
 
 
 def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, source: str = "pybullet",
                              periods: int | None = None, starts: int | None = None, trajectories: dict | None = None,
-                             progress=None) -> dict:
+                             coverage_runs: int | None = None, progress=None) -> dict:
     """Reproduce Tables 4-6 and Figures 4, 7, 8 in ``out_dir`` (Markdown, CSV, PNG); return a summary dict.
 
     Parameters
@@ -165,7 +281,11 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     periods, starts : int, optional
         Override the periods per experiment (the first is dropped) and the design starts.
     trajectories : dict, optional
-        ``{"F1": FourierTrajectory, ...}`` to use instead of designing (e.g. saved designs).
+        ``{"F1": FourierTrajectory, ...}`` to use instead of designing (e.g. saved designs); labels are
+        ``F1, F2, F3`` (the paper's goals), ``F4`` and ``F3 own optima``.
+    coverage_runs : int, optional
+        Re-simulations of the F4 experiment (new noise each) for the coverage check of the two
+        standard deviations (default 4, quick; 10 otherwise; 0 skips it).
     progress : callable(str), optional
         Called with a short message after each stage.
     """
@@ -179,6 +299,8 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     periods = int(periods or (4 if quick else 16))
     if periods < 2:
         raise InputError(f"periods must be >= 2 (the first is dropped as transient), got {periods}")
+    if coverage_runs is not None and int(coverage_runs) < 0:
+        raise InputError(f"coverage_runs must be >= 0, got {coverage_runs!r}")
     starts = int(starts or (1 if quick else 2))
     robot = load_robot(paper_setup.ROBOT)
     pm = resolve_model(paper_setup.ROBOT, "paper")  # carries the robot's limits and, as theta, its truth
@@ -209,42 +331,38 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
             # F1/F2 converge in few iterations; F3/F4's constraints need the full budget.
             # F3/F4 start from the F2 optimum, which meets their F2 target (the paper
             # takes omega2 from the F2 optimisation), so SLSQP starts feasible.
-            initial = trajs.get("F2") if label in ("F3", "F4") else None
+            initial = trajs.get("F2") if crit in ("F3", "F4") else None
+            if label == "F3 own optima":
+                opts = {"goal_cond": designs["F1"]["cond"], "goal_dopt": designs["F2"]["dopt"]}
             d = design_trajectory(pm, crit, options=opts, Sigma=sigma2, starts=starts, seed=seed, initial=initial,
                                   maxiter=100 if quick and label in ("F1", "F2") else 300)
             trajs[label] = d.trajectory
             designs[label] = {k: float(v) for k, v in d.criteria.items()}
-        trajs[label].save_json(out / f"trajectory_{label}.json")
+        trajs[label].save_json(out / f"trajectory_{label.replace(' ', '_')}.json")
         recs[label] = simulate_recording(trajs[label], periods=periods, noise_std=noise_std, seed=seed + i,
                                          source=source, paper_model=pm)
         results[label] = identify(recs[label], pm, settings, "wls", sigma2=sigma2)
-        results[label].save_json(out / f"result_{label}.json")
+        results[label].save_json(out / f"result_{label.replace(' ', '_')}.json")
         say(f"{label}: cond = {designs[label].get('cond', float('nan')):.3g}, "
             f"F2 = {designs[label].get('dopt', float('nan')):.4g}")
     summary["designs"] = designs
 
-    # Table 4
-    header = ["index", "truth"]
-    for label in CRITERIA:
-        header += [f"{label} p_b", f"{label} sigma_i (%)", f"{label} z", f"{label} paper p_b", f"{label} paper sigma_i"]
-    rows = []
-    for k in range(9):
-        row = [f"p{k + 1}", float(truth[k])]
-        for label, res in results.items():
-            z = res.z_scores()
-            row += [float(res.theta[k]), float(res.rel_std[k]), float(z[k]),
-                    PAPER_TABLE4[label][0][k], PAPER_TABLE4[label][1][k]]
-        rows.append(row)
-    mean_row = ["mean", ""]
-    for label, res in results.items():
-        mean_row += ["", float(np.mean(res.rel_std)), "", "", PAPER_TABLE4[label][2]]
-    rows.append(mean_row)
-    _write_table(out, "table4", header, rows, "Table 4: identified parameters and relative standard deviations",
-                 f"Simulated ({source}), WLS on {periods - 1} averaged periods; z = (estimate - truth) / std.")
+    # Table 4: the estimator's (honest) std beside the paper's recipe, and a coverage check
+    processed = {label: process_recording(rec, settings) for label, rec in recs.items()}
+    recipe = {label: _recipe(pm, processed[label], results[label]) for label in results}
+    _write_table4(out, results, recipe, truth, source, periods)
     summary["table4"] = {label: {"theta": r.theta.tolist(), "rel_std": r.rel_std.tolist(),
-                                 "z": r.z_scores().tolist(), "mean_rel_std": float(np.mean(r.rel_std))}
+                                 "z": r.z_scores().tolist(), "mean_rel_std": float(np.mean(r.rel_std)),
+                                 **recipe[label]}
                          for label, r in results.items()}
-
+    n_cov = int(coverage_runs if coverage_runs is not None else (4 if quick else 10))
+    if n_cov > 0:
+        cov4 = _coverage(pm, trajs["F4"], n_cov, periods=periods, noise_std=noise_std, sigma2=sigma2,
+                         settings=settings, seed=seed + 1000, source=source)
+        summary["coverage"] = cov4
+        _write_coverage(out, cov4)
+        say(f"coverage over {n_cov} re-simulations of F4: honest {cov4['honest']:.0%}, "
+            f"recipe {cov4['recipe']:.0%} within +-2 std")
     # Table 5: sensitivity to the assumed noise
     rows5, t5, spread = [], {}, {}
     for label in ("F2", "F4"):
@@ -269,29 +387,86 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     summary["table5"] = t5
     summary["table5_spread"] = spread
 
-    # Table 6 and Figures 7, 8: validation of the F4 estimate
+    # Table 6 and Figures 7, 8: validation of the F4 estimate, on raw and on processed torque
     theta4 = results["F4"].theta
     v_id = validate_model(pm, theta4, recs["F4"], validation_settings())
-    v_id_proc = validate_model(pm, theta4, process_recording(recs["F4"], settings))
+    v_id_proc = validate_model(pm, theta4, processed["F4"])
     v_val = validate_model(pm, theta4, recs["F1"], validation_settings())
+    v_val_proc = validate_model(pm, theta4, processed["F1"])
     plot_torques(v_id_proc, out / "figure7.png",
                  title="F4 trajectory (averaged, filtered): measured, predicted, residual torques")
     plot_torques(v_val, out / "figure8.png", show_position=True, window=(PERIOD, 2 * PERIOD),
                  title="Validation (F1 trajectory, raw samples, one period shown): position, measured/predicted "
                        "torque, residual")
-    rows6 = [[f"Joint{j + 1}", float(v_id.rms[j]), float(v_id_proc.rms[j]), float(v_val.rms[j]), float(noise_std[j]),
-              PAPER_TABLE6["F4"][j], PAPER_TABLE6["validation"][j]] for j in range(2)]
-    _write_table(out, "table6", ["joint", "F4 raw", "F4 averaged+filtered", "validation raw", "sensor noise std",
-                                 "paper F4", "paper validation"], rows6,
-                 "Table 6: RMS of measured minus predicted torque (N m)")
+    k_avg = int(processed["F1"].n_periods)
+    gain = filter_noise_gain(RATE, settings.cutoff_hz, settings.filter_order, processed["F1"].n_samples)
+    spread = rms_sampling_spread(RATE, settings.cutoff_hz, settings.filter_order, processed["F1"].n_samples)
+    expect_raw = noise_only_rms(noise_std ** 2)
+    expect_proc = noise_only_rms(noise_std ** 2, n_periods=k_avg, gain=gain)
+    # the validation residual also carries the estimate's own noise: theta4 - truth, through the
+    # (filtered) validation regressor, of covariance W_val cov4 W_val^T
+    W_val = build_data(pm, processed["F1"]).W
+    pred_var = np.sum((W_val @ results["F4"].cov) * W_val, axis=1).reshape(-1, pm.n_dof).mean(axis=0)
+    expect_val = np.sqrt(expect_proc ** 2 + pred_var)
+    ratio = v_val_proc.rms / expect_proc
+    ratio_val = v_val_proc.rms / expect_val
+    paper_post = np.sqrt(paper_setup.POST_PROCESSING_SIGMA2)
+    rows6 = [[f"Joint{j + 1}", float(v_id.rms[j]), float(v_val.rms[j]), float(expect_raw[j]),
+              float(v_id_proc.rms[j]), float(v_val_proc.rms[j]), float(expect_proc[j]), float(expect_val[j]),
+              float(ratio[j]), float(ratio_val[j]),
+              PAPER_TABLE6["F4"][j], PAPER_TABLE6["validation"][j], float(paper_post[j])] for j in range(2)]
+    _write_table(out, "table6", ["joint", "F4 raw", "validation raw", "noise-only raw", "F4 processed",
+                                 "validation processed", "noise-only processed", "noise-only processed + estimate",
+                                 "validation processed / noise-only", "validation processed / (noise-only + estimate)",
+                                 "paper F4", "paper validation", "paper sqrt(sigma2 post)"], rows6,
+                 "Table 6: RMS of measured minus predicted torque (N m)",
+                 f"The F4 estimate on its own (F4) and on the F1 trajectory (validation). 'raw': every sample, "
+                 f"no filter; 'processed': {k_avg} averaged periods and the {settings.cutoff_hz:g} Hz "
+                 f"order-{settings.filter_order} zero-phase Butterworth, as the paper - its columns compare with "
+                 f"these. Noise-only: the RMS a perfect model leaves on the simulated sensor noise sigma^2 = "
+                 f"({noise_std[0] ** 2:.4g}, {noise_std[1] ** 2:.4g}) N^2m^2: raw sqrt(sigma^2), processed "
+                 f"sqrt(g sigma^2 / K) with K = {k_avg} and the filter's noise gain "
+                 f"g = mean_k |H(exp(2 pi i k/M))|^4 = {gain:.4f} (M = {processed['F1'].n_samples}); "
+                 f"'+ estimate' adds the F4 estimate's own noise on the validation trajectory, "
+                 f"mean_k diag(W_val cov W_val^T) per joint (on the F4 trajectory the fit absorbs part of the "
+                 f"noise instead, so F4 processed sits slightly below noise-only). One period of filtered noise "
+                 f"is few independent samples: a processed RMS scatters by {spread:.1%} (1 std) about its "
+                 f"expectation, sqrt(mean|H|^8 / (2 M g^2)). The paper's "
+                 f"F4 column equals the square root of its stated post-processing residual variances "
+                 f"{paper_setup.POST_PROCESSING_SIGMA2} (last column).")
     summary["table6"] = {"F4_raw": v_id.rms.tolist(), "F4_processed": v_id_proc.rms.tolist(),
-                         "validation_raw": v_val.rms.tolist()}
+                         "validation_raw": v_val.rms.tolist(), "validation_processed": v_val_proc.rms.tolist(),
+                         "noise_only_raw": expect_raw.tolist(), "noise_only_processed": expect_proc.tolist(),
+                         "noise_only_processed_with_estimate": expect_val.tolist(),
+                         "validation_processed_over_noise_only": ratio.tolist(),
+                         "validation_processed_over_noise_only_with_estimate": ratio_val.tolist(),
+                         "filter_noise_gain": gain, "processed_rms_relative_spread": spread,
+                         "periods_averaged": k_avg}
+
+    # The abstract's figures, computed the way the abstract compares them
+    means = {label: float(np.mean(r.rel_std)) for label, r in results.items()}
+    means_recipe = {label: recipe[label]["mean_rel_std_recipe"] for label in results}
+    abstract = {"honest std, processed RMS": abstract_statistics(means, v_id_proc.rms, v_val_proc.rms),
+                "recipe std, processed RMS": abstract_statistics(means_recipe, v_id_proc.rms, v_val_proc.rms),
+                "honest std, raw RMS": abstract_statistics(means, v_id.rms, v_val.rms),
+                "paper": abstract_statistics({k: v[-1] for k, v in PAPER_TABLE4.items()}, PAPER_TABLE6["F4"],
+                                             PAPER_TABLE6["validation"])}
+    summary["abstract"] = {"figures": abstract, "formulas": dict(ABSTRACT_FORMULAS),
+                           "F4_below_F1": means["F4"] < means["F1"], "F4_below_F3": means["F4"] < means["F3"]}
+    keys = list(ABSTRACT_FORMULAS)
+    _write_table(out, "abstract", ["figure", "formula"] + list(abstract),
+                 [[k, ABSTRACT_FORMULAS[k]] + [float(v[k]) for v in abstract.values()] for k in keys],
+                 "The abstract's statistics, from this run",
+                 "The abstract: 'the mean relative standard deviation was 0.04 and 0.3 lower [with F4] than in F1 "
+                 "and F3', 'the average of RMS is 0.038'. Positive differences mean F4 is better. F3 is the "
+                 "paper-goals F3. The 'paper' column recomputes the abstract from the paper's Tables 4 and 6.")
     summary["wall_time"] = time.perf_counter() - t_start
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text(out / "summary.json", json.dumps(summary, indent=2))
     index = ["# Identification study (simulation)", "", f"source: {source}, seed {seed}, quick={quick}", ""]
-    for stem in ("table4", "table5", "table6"):
-        index.append((out / f"{stem}.md").read_text())
+    for stem in ("table4", "table4_coverage", "table5", "table6", "abstract"):
+        if (out / f"{stem}.md").exists():
+            index.append((out / f"{stem}.md").read_text())
     index += ["![Figure 4](figure4.png)", "", "![Figure 7](figure7.png)", "", "![Figure 8](figure8.png)", ""]
-    (out / "README.md").write_text("\n".join(index))
+    write_text(out / "README.md", "\n".join(index))
     say(f"done in {summary['wall_time']:.1f} s")
     return summary

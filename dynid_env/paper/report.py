@@ -14,16 +14,19 @@ import json
 import time
 from pathlib import Path
 
+from dynid_env.errors import InputError
+from dynid_env.files import write_text
 from dynid_env.trajectory.fourier import FourierTrajectory
 
 __all__ = ["run_paper"]
 
 # design-study column -> identification-study label
-_DESIGN_FOR = {"F1": "traj_F1.json", "F2": "traj_F2.json", "F3": "traj_F3.json", "F4": "traj_F4_omega2-75.json"}
+_DESIGN_FOR = {"F1": "traj_F1.json", "F2": "traj_F2.json", "F3": "traj_F3.json", "F4": "traj_F4_omega2-75.json",
+               "F3 own optima": "traj_F3_own_optima.json"}
 
 
 def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None = None, source: str = "pybullet",
-              progress=None) -> dict:
+              coverage_runs: int | None = None, progress=None) -> dict:
     """Write the paper's study to ``out_dir`` and return a summary dict.
 
     Parameters
@@ -36,12 +39,16 @@ def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None
         Design starts per criterion (default 8, quick 2).
     source : {"pybullet", "model"}
         Where the identification data come from: the simulated arm, or the model itself.
+    coverage_runs : int, optional
+        Re-simulations of the F4 experiment for Table 4's coverage check (default 4 quick, 10).
     progress : callable(str), optional
         Receives one line per finished step.
     """
     from dynid_env.paper.design_study import run_design_study
     from dynid_env.paper.identification_study import run_identification_study
 
+    if coverage_runs is not None and (not isinstance(coverage_runs, int) or coverage_runs < 0):
+        raise InputError(f"coverage_runs must be an int >= 0, got {coverage_runs!r}")
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -53,14 +60,14 @@ def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None
                     for label, name in _DESIGN_FOR.items() if (out / "design" / name).exists()}
     say("identification study: noise characterisation, F1-F4 experiments, WLS, validation")
     ident = run_identification_study(out / "identification", quick=quick, seed=seed, source=source,
-                                     trajectories=trajectories, progress=say)
+                                     trajectories=trajectories, coverage_runs=coverage_runs, progress=say)
     wall = time.perf_counter() - t0
     summary = {"quick": quick, "seed": seed, "starts": starts, "source": source, "wall_time": wall,
-               "design": {k: design[k] for k in ("medians", "targets", "targets_met", "worst_constraints",
-                                                 "median_start_time_s") if k in design},
-               "identification": {k: ident[k] for k in ("noise_sigma2", "table4", "table5_spread", "table6")
-                                  if k in ident}}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+               "design": {k: design[k] for k in ("medians", "medians_f3", "f3_own_goals", "targets", "targets_met",
+                                                 "worst_constraints", "median_start_time_s") if k in design},
+               "identification": {k: ident[k] for k in ("noise_sigma2", "table4", "coverage", "table5_spread",
+                                                        "table6", "abstract") if k in ident}}
+    write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
     _write_index(out, summary, design, ident)
     return summary
 
@@ -86,11 +93,46 @@ def _write_index(out: Path, summary: dict, design: dict, ident: dict) -> None:
     for fig in sorted(d.glob("figure*.png")):
         lines += [f"![{fig.stem}](design/{fig.name})", ""]
     lines += ["## Identification and validation (paper sections 4.2, 4.4, 5)", ""]
-    for stem in ("table4", "table5", "table6"):
+    for stem in ("table4", "table4_coverage", "table5", "table6", "abstract"):
         if (i / f"{stem}.md").exists():
             lines += [(i / f"{stem}.md").read_text(), ""]
     for fig in sorted(i.glob("figure*.png")):
         lines += [f"![{fig.stem}](identification/{fig.name})", ""]
+    lines += _like_for_like_paragraphs(summary["identification"])
     lines += ["CSV of every table and the trajectories (JSON) are beside the Markdown files; "
               "`summary.json` holds the numbers."]
-    (out / "README.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "README.md", "\n".join(lines) + "\n")
+
+
+def _like_for_like_paragraphs(ident: dict) -> list[str]:
+    """Why the two standard deviations and the two RMS differ, with this run's numbers."""
+    out = []
+    t4, cov, t6 = ident.get("table4", {}), ident.get("coverage"), ident.get("table6", {})
+    if "F4" in t4:
+        f4 = t4["F4"]
+        text = (f"**Why Table 4 has two standard deviations.** The estimator's ('honest') std comes from "
+                f"(W^T Sigma^-1 W)^-1 with Sigma = the raw-sample noise variance measured on the random trajectory "
+                f"divided by the K = {f4['periods_averaged']} averaged periods. The paper's relative standard "
+                f"deviations (about 1.4 %) are reproduced instead by the recipe: Sigma = the residual variances "
+                f"left *after* averaging and filtering, divided by K once more. Those residual variances are "
+                f"already the noise divided by K (and by the filter's 1/g), so the recipe counts the noise "
+                f"reduction twice and shrinks every std by about sqrt(g/K). For F4 here: honest "
+                f"{f4['mean_rel_std']:.3g} %, recipe {f4['mean_rel_std_recipe']:.3g} % (with the paper's own "
+                f"post-processing variances and 15 periods: {f4['mean_rel_std_recipe_paper_sigma']:.3g} %; the "
+                f"paper: 1.37 %).")
+        if cov:
+            text += (f" Which one the estimates obey: over {cov['runs']} re-simulations of the F4 experiment, "
+                     f"{cov['honest']:.0%} of the estimates lie within 2 honest std of the truth and "
+                     f"{cov['recipe']:.0%} within 2 recipe std (calibrated: {cov['expected']:.0%}; RMS of z "
+                     f"{cov['rms_z_honest']:.2f} vs {cov['rms_z_recipe']:.2f}).")
+        out += [text, ""]
+    if t6:
+        rv, ev = t6["validation_processed"], t6["noise_only_processed"]
+        out += [f"**Table 6 like for like.** The paper's RMS are on processed torque (its F4 column is the square "
+                f"root of its stated post-processing residual variances). Processed, the validation RMS is "
+                f"{rv[0]:.4g} / {rv[1]:.4g} N m against the noise-only expectation sqrt(g sigma^2 / K) = "
+                f"{ev[0]:.4g} / {ev[1]:.4g} N m (g = {t6['filter_noise_gain']:.4f}, K = {t6['periods_averaged']}; "
+                f"ratio {t6['validation_processed_over_noise_only'][0]:.3f} / "
+                f"{t6['validation_processed_over_noise_only'][1]:.3f}, sampling spread "
+                f"{t6['processed_rms_relative_spread']:.1%}); raw, it is the sensor noise itself.", ""]
+    return out
