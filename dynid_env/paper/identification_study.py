@@ -411,6 +411,10 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     ratio = v_val_proc.rms / expect_proc
     ratio_val = v_val_proc.rms / expect_val
     paper_post = np.sqrt(paper_setup.POST_PROCESSING_SIGMA2)
+    # the paper's post-processing residual variances against white noise of its Sigma after its 15
+    # periods and the filter: how much more than sensor noise its processed residuals hold
+    paper_excess = np.asarray(paper_setup.POST_PROCESSING_SIGMA2) / (
+        np.asarray(PAPER_SIGMA2) * gain / paper_setup.PERIODS_AVERAGED)
     rows6 = [[f"Joint{j + 1}", float(v_id.rms[j]), float(v_val.rms[j]), float(expect_raw[j]),
               float(v_id_proc.rms[j]), float(v_val_proc.rms[j]), float(expect_proc[j]), float(expect_val[j]),
               float(ratio[j]), float(ratio_val[j]),
@@ -433,7 +437,10 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
                  f"is few independent samples: a processed RMS scatters by {spread:.1%} (1 std) about its "
                  f"expectation, sqrt(mean|H|^8 / (2 M g^2)). The paper's "
                  f"F4 column equals the square root of its stated post-processing residual variances "
-                 f"{paper_setup.POST_PROCESSING_SIGMA2} (last column).")
+                 f"{paper_setup.POST_PROCESSING_SIGMA2} (last column); those are "
+                 f"{paper_excess[0]:.3g} and {paper_excess[1]:.3g} times what white noise of its Sigma "
+                 f"{PAPER_SIGMA2} leaves after its {paper_setup.PERIODS_AVERAGED} periods and the filter, "
+                 f"g sigma^2 / 15.")
     summary["table6"] = {"F4_raw": v_id.rms.tolist(), "F4_processed": v_id_proc.rms.tolist(),
                          "validation_raw": v_val.rms.tolist(), "validation_processed": v_val_proc.rms.tolist(),
                          "noise_only_raw": expect_raw.tolist(), "noise_only_processed": expect_proc.tolist(),
@@ -441,6 +448,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
                          "validation_processed_over_noise_only": ratio.tolist(),
                          "validation_processed_over_noise_only_with_estimate": ratio_val.tolist(),
                          "filter_noise_gain": gain, "processed_rms_relative_spread": spread,
+                         "paper_post_over_white_noise": paper_excess.tolist(),
                          "periods_averaged": k_avg}
 
     # The abstract's figures, computed the way the abstract compares them

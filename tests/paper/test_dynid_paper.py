@@ -1,6 +1,8 @@
 """`dynid paper` writes the whole report: every table, figure and the index."""
 
+import importlib.util
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -48,6 +50,24 @@ def test_dynid_paper_quick_from_the_model(tmp_path, capsys):
     ab = ident["abstract"]["figures"]
     assert abs(ab["paper"]["mean_rms_validation_minus_F4"] - 0.038) < 1e-9
     assert set(ab) == {"honest std, processed RMS", "recipe std, processed RMS", "honest std, raw RMS", "paper"}
+    # benchmarks/paper_figures.py turns such summaries into the ranges the docs quote
+    bench = _load_benchmark()
+    figs = bench.figures_of(summary)
+    assert figs["mean rel std F4 honest (%)"] == t4["mean_rel_std"]
+    assert figs["validation RMS processed joint2"] == t6["validation_processed"][1]
+    rng = bench.ranges({0: figs, 1: {**figs, "largest abs(z)": figs["largest abs(z)"] + 1.0}})
+    assert rng["largest abs(z)"]["max"] == rng["largest abs(z)"]["min"] + 1.0 and rng["F4 cond (median)"]["values"] == [
+        figs["F4 cond (median)"]] * 2
+    md = bench.markdown(rng, [0, 1], quick=True, source="model")
+    assert "F4 cond (median)" in md and "0.038" in md
+
+
+def _load_benchmark():
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "paper_figures.py"
+    spec = importlib.util.spec_from_file_location("paper_figures", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def test_dynid_paper_refuses_a_negative_coverage_count(tmp_path, capsys):
