@@ -29,6 +29,9 @@ def register(sub) -> None:
     p.add_argument("--coverage-runs", type=int, default=None, metavar="N",
                    help="re-simulations of the F4 experiment for Table 4's coverage check of the two standard "
                         "deviations [10; quick: 4; 0 skips it]")
+    p.add_argument("--realistic", action="store_true",
+                   help="identify on a realistic arm: inertials and friction perturbed within stated tolerances, PID "
+                        "tracking, encoder quantisation and noise, derivatives from measured positions (PyBullet)")
     p.set_defaults(func=run)
 
 
@@ -46,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
     s = run_paper(args.out, quick=args.quick, seed=args.seed, starts=args.starts, source=args.source,
-                  coverage_runs=args.coverage_runs, progress=say)
-    print(f"dynid paper{' --quick' if args.quick else ''}: report in {args.out}/README.md ({s['wall_time']:.0f} s)")
+                  coverage_runs=args.coverage_runs, realistic=args.realistic, progress=say)
+    print(f"dynid paper{' --quick' if args.quick else ''}{' --realistic' if args.realistic else ''}: report in {args.out}/README.md ({s['wall_time']:.0f} s)")
     for line in summary_lines(s):
         print("  " + line)
     return 0

@@ -34,6 +34,7 @@ plus Gaussian noise (``source="model"``, fast, for tests).
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import time
 from pathlib import Path
@@ -107,16 +108,26 @@ def random_trajectory(limits, *, seed: int = 0, n_harmonics: int = paper_setup.N
 
 
 def simulate_recording(trajectory, *, periods: int, noise_std, seed: int, source: str = "pybullet",
-                       paper_model=None) -> Recording:
-    """Run ``trajectory`` for ``periods`` periods: on PyBullet, or on the model itself plus Gaussian torque noise."""
+                       paper_model=None, arm=None, robot=None) -> Recording:
+    """Run ``trajectory`` for ``periods`` periods: on PyBullet, or on the model itself plus Gaussian torque noise.
+
+    ``arm`` (a :class:`~dynid_env.paper.realistic.RealisticArm`, PyBullet only) adds its encoders and
+    PID tracking; ``robot`` is the arm simulated (default planar2's URDF), e.g. ``arm.perturb(...)[0]``.
+    """
     noise_std = np.asarray(noise_std, dtype=float)
+    if (arm is not None or robot is not None) and source != "pybullet":
+        raise InputError(f"a realistic arm or a changed robot needs source='pybullet', got source={source!r}")
     if source == "pybullet":
         from dynid_env.backends.pybullet_backend import PyBulletBackend
         from dynid_env.experiment.runner import run_experiment
 
-        backend = PyBulletBackend(torque_noise_std=noise_std)
+        options = {} if arm is None else arm.backend_options()
+        if robot is not None:
+            options["model"] = robot
+        backend = PyBulletBackend(torque_noise_std=noise_std, **options)
         try:
-            return run_experiment(backend, trajectory, periods=periods, seed=seed)
+            return run_experiment(backend, trajectory, periods=periods, seed=seed,
+                                  controller=None if arm is None else arm.controller())
         finally:
             close = getattr(backend, "close", None)
             if callable(close):
@@ -180,7 +191,7 @@ def _write_table4(out: Path, results: dict, recipe: dict, truth, source: str, pe
     header = ["index", "truth"]
     for label in labels:
         header += [f"{label} p_b", f"{label} z"]
-    header += [f"paper {label} p_b" for label in PAPER_LABELS]
+    header += [f"{label} paper p_b" for label in PAPER_LABELS]
     rows = []
     for k in range(len(truth)):
         row = [f"p{k + 1}", float(truth[k])]
@@ -234,14 +245,13 @@ def _write_table4(out: Path, results: dict, recipe: dict, truth, source: str, pe
     (out / "table4_std.csv").unlink()
 
 
-def _coverage(pm, trajectory, n_runs: int, *, periods, noise_std, sigma2, settings, seed, source) -> dict:
+def _coverage(pm, trajectory, n_runs: int, *, periods, sim, sigma2, settings, seed) -> dict:
     """Re-simulate one experiment ``n_runs`` times (new noise) and count the estimates within
     +-2 honest and +-2 recipe standard deviations of the truth."""
     truth = pm.theta
     z_h, z_r = [], []
     for n in range(int(n_runs)):
-        rec = simulate_recording(trajectory, periods=periods, noise_std=noise_std, seed=seed + n, source=source,
-                                 paper_model=pm)
+        rec = sim(trajectory, periods=periods, seed=seed + n)
         proc = process_recording(rec, settings)
         res = identify(proc, pm, settings, "wls", sigma2=sigma2)
         data = build_data(pm, proc)
@@ -267,7 +277,7 @@ def _write_coverage(out: Path, c: dict) -> None:
 
 def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, source: str = "pybullet",
                              periods: int | None = None, starts: int | None = None, trajectories: dict | None = None,
-                             coverage_runs: int | None = None, progress=None) -> dict:
+                             coverage_runs: int | None = None, realistic=False, progress=None) -> dict:
     """Reproduce Tables 4-6 and Figures 4, 7, 8 in ``out_dir`` (Markdown, CSV, PNG); return a summary dict.
 
     Parameters
@@ -286,6 +296,10 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     coverage_runs : int, optional
         Re-simulations of the F4 experiment (new noise each) for the coverage check of the two
         standard deviations (default 4, quick; 10 otherwise; 0 skips it).
+    realistic : bool or RealisticArm
+        Simulate :class:`~dynid_env.paper.realistic.RealisticArm` (perturbed inertials, PID
+        tracking, encoders, derivatives from measured positions) instead of the ideal arm; the
+        truth is then the perturbed arm's parameters.  PyBullet only.
     progress : callable(str), optional
         Called with a short message after each stage.
     """
@@ -304,14 +318,34 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     starts = int(starts or (1 if quick else 2))
     robot = load_robot(paper_setup.ROBOT)
     pm = resolve_model(paper_setup.ROBOT, "paper")  # carries the robot's limits and, as theta, its truth
+    arm, robot_sim = None, None
+    if realistic:
+        from dynid_env.model.planar2_paper import Planar2PaperModel
+        from dynid_env.paper.realistic import RealisticArm
+
+        if source != "pybullet":
+            raise InputError(f"realistic=True simulates the arm in PyBullet; got source={source!r}")
+        arm = realistic if isinstance(realistic, RealisticArm) else RealisticArm()
+        robot_sim, deviations = arm.perturb(robot, seed=seed)
+        nominal = pm.theta
+        # the truth is the perturbed arm's; the identification model's structure is the same
+        pm = Planar2PaperModel.for_robot(robot_sim, spec=getattr(pm, "spec", None))
+        summary_realistic = {"arm": arm.to_dict(), "deviations": deviations, "nominal": nominal.tolist(),
+                             "truth": pm.theta.tolist()}
+    settings = ProcessingSettings.paper(PERIOD, skip_periods=1) if arm is None else arm.processing_settings(PERIOD)
     truth = pm.theta
     noise_std = np.sqrt(np.asarray(PAPER_SIGMA2))  # simulated sensor noise = the paper's Σ
     summary = {"source": source, "quick": quick, "seed": seed, "periods": periods, "starts": starts,
-               "truth": truth.tolist(), "param_names": list(pm.param_names), "sensor_noise_std": noise_std.tolist()}
+               "truth": truth.tolist(), "param_names": list(pm.param_names), "sensor_noise_std": noise_std.tolist(),
+               "processing": settings.to_dict()}
+    if arm is not None:
+        summary["realistic"] = summary_realistic
+    sim = functools.partial(simulate_recording, noise_std=noise_std, source=source, paper_model=pm, arm=arm,
+                            robot=robot_sim)
 
     # 1. noise characterisation on a random trajectory (raw samples, 2 periods)
     rand = random_trajectory(robot.limits, seed=seed)
-    rec_rand = simulate_recording(rand, periods=2, noise_std=noise_std, seed=seed + 100, source=source, paper_model=pm)
+    rec_rand = sim(rand, periods=2, seed=seed + 100)
     nc = characterise_noise(rec_rand, pm, raw_settings())
     plot_noise(nc, out / "figure4.png",
                title=f"Random trajectory LS fit: sigma^2 = ({nc.sigma2[0]:.4g}, {nc.sigma2[1]:.4g}) N^2m^2 "
@@ -321,9 +355,10 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     say(f"noise characterised: sigma2 = {np.round(sigma2, 4).tolist()}")
 
     # 2.-3. designs and identification
-    settings = ProcessingSettings.paper(PERIOD, skip_periods=1)
     trajs, recs, results, designs = {}, {}, {}, {}
     for i, (label, (crit, opts)) in enumerate(CRITERIA.items()):
+        if trajectories and label not in trajectories and label not in PAPER_LABELS:
+            continue  # the caller chose the trajectories; a variant it did not give is left out
         if trajectories and label in trajectories:
             trajs[label] = trajectories[label]
             designs[label] = _criteria_of(pm, trajs[label], sigma2)
@@ -339,8 +374,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
             trajs[label] = d.trajectory
             designs[label] = {k: float(v) for k, v in d.criteria.items()}
         trajs[label].save_json(out / f"trajectory_{label.replace(' ', '_')}.json")
-        recs[label] = simulate_recording(trajs[label], periods=periods, noise_std=noise_std, seed=seed + i,
-                                         source=source, paper_model=pm)
+        recs[label] = sim(trajs[label], periods=periods, seed=seed + i)
         results[label] = identify(recs[label], pm, settings, "wls", sigma2=sigma2)
         results[label].save_json(out / f"result_{label.replace(' ', '_')}.json")
         say(f"{label}: cond = {designs[label].get('cond', float('nan')):.3g}, "
@@ -357,8 +391,8 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
                          for label, r in results.items()}
     n_cov = int(coverage_runs if coverage_runs is not None else (4 if quick else 10))
     if n_cov > 0:
-        cov4 = _coverage(pm, trajs["F4"], n_cov, periods=periods, noise_std=noise_std, sigma2=sigma2,
-                         settings=settings, seed=seed + 1000, source=source)
+        cov4 = _coverage(pm, trajs["F4"], n_cov, periods=periods, sim=sim, sigma2=sigma2, settings=settings,
+                         seed=seed + 1000)
         summary["coverage"] = cov4
         _write_coverage(out, cov4)
         say(f"coverage over {n_cov} re-simulations of F4: honest {cov4['honest']:.0%}, "

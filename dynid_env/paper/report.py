@@ -26,7 +26,7 @@ _DESIGN_FOR = {"F1": "traj_F1.json", "F2": "traj_F2.json", "F3": "traj_F3.json",
 
 
 def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None = None, source: str = "pybullet",
-              coverage_runs: int | None = None, progress=None) -> dict:
+              coverage_runs: int | None = None, realistic=False, progress=None) -> dict:
     """Write the paper's study to ``out_dir`` and return a summary dict.
 
     Parameters
@@ -41,6 +41,9 @@ def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None
         Where the identification data come from: the simulated arm, or the model itself.
     coverage_runs : int, optional
         Re-simulations of the F4 experiment for Table 4's coverage check (default 4 quick, 10).
+    realistic : bool or RealisticArm
+        Identify on :class:`~dynid_env.paper.realistic.RealisticArm` (perturbed inertials, PID,
+        encoders, derivatives from measured positions) instead of the ideal arm; PyBullet only.
     progress : callable(str), optional
         Receives one line per finished step.
     """
@@ -49,6 +52,8 @@ def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None
 
     if coverage_runs is not None and (not isinstance(coverage_runs, int) or coverage_runs < 0):
         raise InputError(f"coverage_runs must be an int >= 0, got {coverage_runs!r}")
+    if realistic and source != "pybullet":
+        raise InputError(f"realistic needs source='pybullet' (the arm is simulated), got source={source!r}")
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -60,13 +65,15 @@ def run_paper(out_dir, *, quick: bool = False, seed: int = 0, starts: int | None
                     for label, name in _DESIGN_FOR.items() if (out / "design" / name).exists()}
     say("identification study: noise characterisation, F1-F4 experiments, WLS, validation")
     ident = run_identification_study(out / "identification", quick=quick, seed=seed, source=source,
-                                     trajectories=trajectories, coverage_runs=coverage_runs, progress=say)
+                                     trajectories=trajectories, coverage_runs=coverage_runs, realistic=realistic,
+                                     progress=say)
     wall = time.perf_counter() - t0
-    summary = {"quick": quick, "seed": seed, "starts": starts, "source": source, "wall_time": wall,
+    summary = {"quick": quick, "seed": seed, "starts": starts, "source": source, "realistic": bool(realistic),
+               "wall_time": wall,
                "design": {k: design[k] for k in ("medians", "medians_f3", "f3_own_goals", "targets", "targets_met",
                                                  "worst_constraints", "median_start_time_s") if k in design},
                "identification": {k: ident[k] for k in ("noise_sigma2", "table4", "coverage", "table5_spread",
-                                                        "table6", "abstract") if k in ident}}
+                                                        "table6", "abstract", "realistic") if k in ident}}
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=float))
     _write_index(out, summary, design, ident)
     return summary
@@ -78,7 +85,8 @@ def _write_index(out: Path, summary: dict, design: dict, ident: dict) -> None:
         "# The paper's study, reproduced in simulation",
         "",
         f"planar2, seed {summary['seed']}, {summary['starts']} design start(s) per criterion, "
-        f"identification data from {summary['source']}{', quick run' if summary['quick'] else ''}; "
+        f"identification data from {summary['source']}{' (the realistic arm)' if summary['realistic'] else ''}"
+        f"{', quick run' if summary['quick'] else ''}; "
         f"{summary['wall_time']:.0f} s in all.",
         "",
         "## Design (paper section 4.2-4.3)",
@@ -108,6 +116,19 @@ def _like_for_like_paragraphs(ident: dict) -> list[str]:
     """Why the two standard deviations and the two RMS differ, with this run's numbers."""
     out = []
     t4, cov, t6 = ident.get("table4", {}), ident.get("coverage"), ident.get("table6", {})
+    real = ident.get("realistic")
+    if real:
+        dev = "; ".join(f"{link}: " + ", ".join(f"{k} {100 * v:+.1f} %" for k, v in d.items())
+                        for link, d in real["deviations"].items())
+        a = real["arm"]
+        out += [f"**The realistic arm.** Inertials and friction drawn within mass ±{100 * a['mass_tolerance']:g} %, "
+                f"centre of mass ±{100 * a['com_tolerance']:g} %, inertia about the centre of mass "
+                f"±{100 * a['inertia_tolerance']:g} %, friction ±{100 * a['friction_tolerance']:g} % ({dev}); the "
+                f"truth of Tables 4-5 is the perturbed arm's. PID tracking without model feed-forward, encoders "
+                f"with {a['encoder_counts']} counts per motor revolution and {a['position_noise_std']:g} rad noise, "
+                f"velocity and acceleration from the averaged measured position (FFT). The noise-only columns of "
+                f"Table 6 are still what the torque sensor's white noise alone would leave: the excess is the "
+                f"arm's realism.", ""]
     if "F4" in t4:
         f4 = t4["F4"]
         text = (f"**Why Table 4 has two standard deviations.** The estimator's ('honest') std comes from "
