@@ -1,7 +1,7 @@
 """The figures `dynid paper` prints, over several seeds: the ranges the README and docs/paper.md quote.
 
-Run:  OMP_NUM_THREADS=1 python benchmarks/paper_figures.py [--seeds 0,1,2] [--full] [--source pybullet]
-                                                          [-o runs/paper-figures]
+Run:  OMP_NUM_THREADS=1 python benchmarks/paper_figures.py [--seeds 0,1,2] [--full] [--realistic]
+                 [--source pybullet] [-o runs/paper-figures] [--docs docs/paper.md --docs README.md]
 
 Each seed runs the whole study (quick by default, as `make demo`) into OUT/seed-N; OUT/figures.json
 holds every seed's figures and their ranges, OUT/figures.md the table the docs quote (also printed;
@@ -87,8 +87,9 @@ def ranges(per_seed: dict) -> dict:
     return out
 
 
-def markdown(rng: dict, seeds, *, quick: bool, source: str) -> str:
-    lines = [f"Figures of `dynid paper{' --quick' if quick else ''}` (source {source}) over seeds "
+def markdown(rng: dict, seeds, *, quick: bool, source: str, realistic: bool = False) -> str:
+    lines = [f"Figures of `dynid paper{' --quick' if quick else ''}{' --realistic' if realistic else ''}` "
+             f"(source {source}) over seeds "
              f"{', '.join(str(s) for s in seeds)}, from `benchmarks/paper_figures.py`:", "",
              "| figure | range over the seeds | per seed | paper | moves with the machine |", "|---|---|---|---|---|"]
     for name, r in rng.items():
@@ -103,13 +104,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0,1,2", help="comma-separated seeds [0,1,2]")
     ap.add_argument("--full", action="store_true", help="the full study instead of --quick")
+    ap.add_argument("--realistic", action="store_true", help="the realistic arm (dynid paper --realistic)")
     ap.add_argument("--source", choices=("pybullet", "model"), default="pybullet")
     ap.add_argument("--starts", type=int, default=None, help="design starts per criterion [8; quick: 2]")
     ap.add_argument("-o", "--out", type=Path, default=Path("runs/paper-figures"))
     ap.add_argument("--docs", type=Path, action="append", default=[], metavar="MD",
                     help="also write the generated blocks into MD, between the markers '<!-- BEGIN paper_figures "
-                         "KIND -->' and '<!-- END paper_figures KIND -->' (KIND: quick or full, the table; "
-                         "quick-summary or full-summary, a few ranges in one paragraph); repeatable, e.g. "
+                         "KIND -->' and '<!-- END paper_figures KIND -->' (KIND: quick, full, quick-realistic or "
+                         "full-realistic, the table; KIND-summary, a few ranges in one paragraph); repeatable, e.g. "
                          "--docs docs/paper.md --docs README.md")
     ap.add_argument("--from-json", type=Path, default=None, metavar="FIGURES_JSON",
                     help="run nothing: render (and with --docs write) the table of an earlier figures.json")
@@ -119,11 +121,11 @@ def main(argv=None) -> int:
 
     if args.from_json is not None:
         doc = json.loads(args.from_json.read_text())
-        md = markdown(ranges({int(k): v for k, v in doc["per_seed"].items()}), doc["seeds"], quick=doc["quick"],
-                      source=doc["source"])
         rng = ranges({int(k): v for k, v in doc["per_seed"].items()})
+        md = markdown(rng, doc["seeds"], quick=doc["quick"], source=doc["source"], realistic=doc.get("realistic", False))
         for path in args.docs:
-            update_docs(path, rng, doc["seeds"], quick=doc["quick"], source=doc["source"])
+            update_docs(path, rng, doc["seeds"], quick=doc["quick"], source=doc["source"],
+                        realistic=doc.get("realistic", False))
         print(md)
         return 0
     from dynid_env.paper.report import run_paper
@@ -131,20 +133,22 @@ def main(argv=None) -> int:
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     per_seed, t0 = {}, time.perf_counter()
     for seed in seeds:
-        s = run_paper(args.out / f"seed-{seed}", quick=not args.full, seed=seed, starts=args.starts, source=args.source)
+        s = run_paper(args.out / f"seed-{seed}", quick=not args.full, seed=seed, starts=args.starts, source=args.source,
+                      realistic=args.realistic)
         per_seed[seed] = figures_of(s)
         # what `dynid paper` prints for this seed (the README's demo block is seed 0's)
         write_text(args.out / f"seed-{seed}" / "printed.txt",
-                   f"dynid paper{'' if args.full else ' --quick'}: report in {args.out / f'seed-{seed}'}/README.md "
+                   f"dynid paper{'' if args.full else ' --quick'}{' --realistic' if args.realistic else ''}: report in {args.out / f'seed-{seed}'}/README.md "
                    f"({s['wall_time']:.0f} s)\n" + "".join(f"  {line}\n" for line in summary_lines(s)))
         print(f"[{time.perf_counter() - t0:6.0f} s] seed {seed} done", file=sys.stderr, flush=True)
     rng = ranges(per_seed)
-    doc = {"seeds": seeds, "quick": not args.full, "source": args.source, "per_seed": per_seed, "ranges": rng}
+    doc = {"seeds": seeds, "quick": not args.full, "source": args.source, "realistic": args.realistic,
+           "per_seed": per_seed, "ranges": rng}
     write_text(args.out / "figures.json", json.dumps(doc, indent=2))
-    md = markdown(rng, seeds, quick=not args.full, source=args.source)
+    md = markdown(rng, seeds, quick=not args.full, source=args.source, realistic=args.realistic)
     write_text(args.out / "figures.md", md)
     for path in args.docs:
-        update_docs(path, rng, seeds, quick=not args.full, source=args.source)
+        update_docs(path, rng, seeds, quick=not args.full, source=args.source, realistic=args.realistic)
     print(md)
     return 0
 
@@ -165,13 +169,13 @@ def summary_paragraph(rng: dict, seeds) -> str:
             f"{r('validation processed / noise-only joint2')} (joint 2).\n")
 
 
-def update_docs(path: Path, rng: dict, seeds, *, quick: bool, source: str) -> None:
+def update_docs(path: Path, rng: dict, seeds, *, quick: bool, source: str, realistic: bool = False) -> None:
     """Replace the generated blocks (table, summary paragraph) of this kind of run in the Markdown file ``path``."""
     from dynid_env.errors import InputError
     from dynid_env.files import write_text
 
-    kind = "quick" if quick else "full"
-    blocks = {kind: markdown(rng, seeds, quick=quick, source=source),
+    kind = ("quick" if quick else "full") + ("-realistic" if realistic else "")
+    blocks = {kind: markdown(rng, seeds, quick=quick, source=source, realistic=realistic),
               f"{kind}-summary": summary_paragraph(rng, seeds)}
     text, found = Path(path).read_text(), 0
     for name, body in blocks.items():
