@@ -33,7 +33,6 @@ plus Gaussian noise (``source="model"``, fast, for tests).
 
 from __future__ import annotations
 
-import csv
 import functools
 import json
 import time
@@ -43,7 +42,8 @@ import numpy as np
 
 from dynid_env import paper_setup
 from dynid_env.errors import InputError
-from dynid_env.files import atomic_write, write_text
+from dynid_env.files import write_text
+from dynid_env.paper.tables import write_coverage, write_table, write_table4
 from dynid_env.paper.like_for_like import (ABSTRACT_FORMULAS, abstract_statistics, filter_noise_gain, noise_only_rms,
                                            recipe_covariance, relative_std, rms_sampling_spread)
 from dynid_env.identification.identify import build_data, identify, resolve_model
@@ -152,26 +152,6 @@ def _criteria_of(pm, trajectory, sigma2) -> dict:
     return {k: float(v) for k, v in evaluate_all_criteria(W, np.tile(sigma2, t.size)).items()}
 
 
-def _write_table(out: Path, stem: str, header: list, rows: list, title: str, note: str = "") -> None:
-    with atomic_write(out / f"{stem}.csv", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        w.writerows(rows)
-
-    def fmt(x):
-        if isinstance(x, float):
-            return f"{x:.4g}"
-        return str(x)
-
-    lines = [f"## {title}", ""]
-    if note:
-        lines += [note, ""]
-    lines.append("| " + " | ".join(header) + " |")
-    lines.append("|" + "|".join("---" if i == 0 else "---:" for i in range(len(header))) + "|")
-    lines += ["| " + " | ".join(fmt(x) for x in r) + " |" for r in rows]
-    write_text(out / f"{stem}.md", "\n".join(lines) + "\n")
-
-
 def _recipe(pm, processed, result) -> dict:
     """The paper's standard deviations for one criterion: residual variances after processing, / K."""
     data = build_data(pm, processed)
@@ -184,65 +164,6 @@ def _recipe(pm, processed, result) -> dict:
     return {"sigma2_post": s2_post.tolist(), "periods_averaged": k, "rel_std_recipe": rel.tolist(),
             "mean_rel_std_recipe": float(np.mean(rel)), "rel_std_recipe_paper_sigma": rel_p.tolist(),
             "mean_rel_std_recipe_paper_sigma": float(np.mean(rel_p))}
-
-
-def _write_table4(out: Path, results: dict, recipe: dict, truth, source: str, periods: int) -> None:
-    labels = list(results)
-    header = ["index", "truth"]
-    for label in labels:
-        header += [f"{label} p_b", f"{label} z"]
-    header += [f"{label} paper p_b" for label in PAPER_LABELS]
-    rows = []
-    for k in range(len(truth)):
-        row = [f"p{k + 1}", float(truth[k])]
-        for label in labels:
-            row += [float(results[label].theta[k]), float(results[label].z_scores()[k])]
-        rows.append(row + [PAPER_TABLE4[label][0][k] for label in PAPER_LABELS])
-    k_avg = periods - 1
-    _write_table(out, "table4", header, rows, "Table 4: identified parameters",
-                 f"Simulated ({source}), WLS on {k_avg} averaged periods; z = (estimate - truth) / honest std. "
-                 f"F3: the paper's goals {paper_setup.F3_GOALS}; 'F3 own optima': goals from this run's F1/F2 optima.")
-    header_s = ["index"]
-    for label in labels:
-        header_s += [f"{label} honest", f"{label} recipe"] + ([f"{label} paper"] if label in PAPER_TABLE4 else [])
-    rows_s = []
-    for k in range(len(truth)):
-        row = [f"p{k + 1}"]
-        for label in labels:
-            row += [float(results[label].rel_std[k]), recipe[label]["rel_std_recipe"][k]]
-            row += [PAPER_TABLE4[label][1][k]] if label in PAPER_TABLE4 else []
-        rows_s.append(row)
-    mean = ["mean"]
-    for label in labels:
-        mean += [float(np.mean(results[label].rel_std)), recipe[label]["mean_rel_std_recipe"]]
-        mean += [PAPER_TABLE4[label][2]] if label in PAPER_TABLE4 else []
-    mean_p = ["mean, recipe with the paper's sigma2 post / 15"]
-    for label in labels:
-        mean_p += ["", recipe[label]["mean_rel_std_recipe_paper_sigma"]] + ([""] if label in PAPER_TABLE4 else [])
-    rows_s += [mean, mean_p]
-    post = ", ".join(f"{label} ({r['sigma2_post'][0]:.4g}, {r['sigma2_post'][1]:.4g})" for label, r in recipe.items())
-    _write_table(out, "table4_std", header_s, rows_s, "Table 4 (continued): relative standard deviations (%)",
-                 f"'honest': the estimator's, from (W^T Sigma^-1 W)^-1 with Sigma = sigma^2 / K per raw-sample "
-                 f"variance sigma^2 measured on the random trajectory and K = {k_avg} averaged periods. 'recipe': "
-                 f"the paper's - Sigma = the residual variances after processing, divided by K again (post-"
-                 f"processing residual variances here: {post}; the paper's: {paper_setup.POST_PROCESSING_SIGMA2}). "
-                 f"Processing has already divided the noise by K and by the filter's 1/g, so the recipe counts "
-                 f"the averaging twice; see table4_coverage for which of the two the estimates obey.")
-    with atomic_write(out / "table4.csv", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["parameter", "criterion", "truth", "estimate", "z", "rel_std_honest", "rel_std_recipe",
-                    "rel_std_recipe_paper_sigma", "paper_estimate", "paper_rel_std"])
-        for label in labels:
-            r, rc = results[label], recipe[label]
-            for k in range(len(truth)):
-                paper = PAPER_TABLE4.get(label)
-                w.writerow([f"p{k + 1}", label, float(truth[k]), float(r.theta[k]), float(r.z_scores()[k]),
-                            float(r.rel_std[k]), rc["rel_std_recipe"][k], rc["rel_std_recipe_paper_sigma"][k],
-                            paper[0][k] if paper else "", paper[1][k] if paper else ""])
-    tables = [(out / f"{stem}.md").read_text() for stem in ("table4", "table4_std")]
-    write_text(out / "table4.md", "\n".join(tables))
-    (out / "table4_std.md").unlink()
-    (out / "table4_std.csv").unlink()
 
 
 def _coverage(pm, trajectory, n_runs: int, *, periods, sim, sigma2, settings, seed) -> dict:
@@ -263,16 +184,6 @@ def _coverage(pm, trajectory, n_runs: int, *, periods, sim, sigma2, settings, se
             "estimates": int(z_h.size), "honest": float(np.mean(np.abs(z_h) <= 2.0)),
             "recipe": float(np.mean(np.abs(z_r) <= 2.0)), "expected": 0.9545,
             "rms_z_honest": float(np.sqrt(np.mean(z_h ** 2))), "rms_z_recipe": float(np.sqrt(np.mean(z_r ** 2)))}
-
-
-def _write_coverage(out: Path, c: dict) -> None:
-    rows = [["honest (the estimator's)", c["honest"], c["rms_z_honest"]],
-            ["recipe (the paper's)", c["recipe"], c["rms_z_recipe"]]]
-    _write_table(out, "table4_coverage", ["standard deviation", "fraction within +-2 std of the truth", "RMS of z"],
-                 rows, "Table 4 (coverage): which standard deviation the estimates obey",
-                 f"{c['runs']} re-simulations of the {c['criterion']} experiment (new sensor noise, seeds "
-                 f"{c['seeds'][0]}..{c['seeds'][-1]}), {c['estimates']} estimates in all, z = (estimate - truth) / std. "
-                 f"A calibrated std puts {c['expected']:.1%} within +-2 std and gives RMS z = 1.")
 
 
 def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, source: str = "pybullet",
@@ -384,7 +295,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     # Table 4: the estimator's (honest) std beside the paper's recipe, and a coverage check
     processed = {label: process_recording(rec, settings) for label, rec in recs.items()}
     recipe = {label: _recipe(pm, processed[label], results[label]) for label in results}
-    _write_table4(out, results, recipe, truth, source, periods)
+    write_table4(out, results, recipe, truth, source, periods, PAPER_TABLE4, PAPER_LABELS)
     summary["table4"] = {label: {"theta": r.theta.tolist(), "rel_std": r.rel_std.tolist(),
                                  "z": r.z_scores().tolist(), "mean_rel_std": float(np.mean(r.rel_std)),
                                  **recipe[label]}
@@ -394,7 +305,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
         cov4 = _coverage(pm, trajs["F4"], n_cov, periods=periods, sim=sim, sigma2=sigma2, settings=settings,
                          seed=seed + 1000)
         summary["coverage"] = cov4
-        _write_coverage(out, cov4)
+        write_coverage(out, cov4)
         say(f"coverage over {n_cov} re-simulations of F4: honest {cov4['honest']:.0%}, "
             f"recipe {cov4['recipe']:.0%} within +-2 std")
     # Table 5: sensitivity to the assumed noise
@@ -414,7 +325,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
         theirs = 100 * np.ptp(paper, axis=0) / np.abs(paper.mean(axis=0))
         spread[label] = {"ours": ours.tolist(), "paper": theirs.tolist()}
         rows5.append([label, "spread (%)"] + [float(x) for x in ours] + ["paper"] + [float(x) for x in theirs])
-    _write_table(out, "table5", ["criterion", "noise (s1, s2)"] + [f"p{k + 1}" for k in range(9)] + [""]
+    write_table(out, "table5", ["criterion", "noise (s1, s2)"] + [f"p{k + 1}" for k in range(9)] + [""]
                  + [f"paper p{k + 1}" for k in range(9)], rows5,
                  "Table 5: sensitivity of the F2 and F4 estimates to the assumed noise",
                  "'spread' rows: (max - min) / |mean| over the three assumed noise levels, in %.")
@@ -453,7 +364,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
               float(v_id_proc.rms[j]), float(v_val_proc.rms[j]), float(expect_proc[j]), float(expect_val[j]),
               float(ratio[j]), float(ratio_val[j]),
               PAPER_TABLE6["F4"][j], PAPER_TABLE6["validation"][j], float(paper_post[j])] for j in range(2)]
-    _write_table(out, "table6", ["joint", "F4 raw", "validation raw", "noise-only raw", "F4 processed",
+    write_table(out, "table6", ["joint", "F4 raw", "validation raw", "noise-only raw", "F4 processed",
                                  "validation processed", "noise-only processed", "noise-only processed + estimate",
                                  "validation processed / noise-only", "validation processed / (noise-only + estimate)",
                                  "paper F4", "paper validation", "paper sqrt(sigma2 post)"], rows6,
@@ -496,7 +407,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
     summary["abstract"] = {"figures": abstract, "formulas": dict(ABSTRACT_FORMULAS),
                            "F4_below_F1": means["F4"] < means["F1"], "F4_below_F3": means["F4"] < means["F3"]}
     keys = list(ABSTRACT_FORMULAS)
-    _write_table(out, "abstract", ["figure", "formula"] + list(abstract),
+    write_table(out, "abstract", ["figure", "formula"] + list(abstract),
                  [[k, ABSTRACT_FORMULAS[k]] + [float(v[k]) for v in abstract.values()] for k in keys],
                  "The abstract's statistics, from this run",
                  "The abstract: 'the mean relative standard deviation was 0.04 and 0.3 lower [with F4] than in F1 "

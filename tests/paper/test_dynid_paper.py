@@ -44,6 +44,17 @@ def test_dynid_paper_quick_from_the_model(tmp_path, capsys):
     np.testing.assert_allclose(t6["validation_raw"], t6["noise_only_raw"], rtol=0.05)
     assert all(abs(r - 1) < 4 * t6["processed_rms_relative_spread"]
                for r in t6["validation_processed_over_noise_only_with_estimate"])
+    # table4.csv: one row per parameter and criterion, the paper's values beside those it has
+    import csv
+
+    from dynid_env.paper.identification_study import PAPER_TABLE4
+
+    with open(out / "identification" / "table4.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 5 * 9
+    for label in ("F1", "F4"):
+        assert [float(r["paper_estimate"]) for r in rows if r["criterion"] == label] == PAPER_TABLE4[label][0]
+    assert all(r["paper_estimate"] == "" for r in rows if r["criterion"] == "F3 own optima")
     # F3 of Table 2 uses the paper's goals; the variant the run's own optima
     table2 = (out / "design" / "table2.md").read_text()
     assert "F3 own optima" in table2 and str(paper_setup.F3_GOALS) in table2
