@@ -4,16 +4,19 @@ The problem (paper eqs. 13-14, generalised to any criterion's formulation)::
 
     minimise    f(W(z), aux)                       (criterion objective)
     subject to  g(W(z), aux) >= 0                  (criterion constraints, e.g. F4's F2 <= omega2)
-                lower <= q(t) <= upper, |dq(t)| <= dq_max, |ddq(t)| <= ddq_max  on the grid
-                q = dq = ddq = 0 at t0             (eliminated: z spans their null space)
+                lower <= q(t) <= upper, |dq(t)| <= dq_max, |ddq(t)| <= ddq_max  at every instant
+                |tau(t)| <= f * effort             (nominal model, fine grid; f = torque_fraction)
+                q = q_home, dq = ddq = 0 at t0     (eliminated: z spans their null space)
 
 solved by SLSQP with analytic gradients (criterion gradient wrt W chained with
-dW/dz, see :mod:`dynid_env.design.problem`).  The limits are linear in z; rather
-than hand SLSQP one row per sample and limit (24 000 rows for the paper's
-setup), an active-set loop passes only rows near their bound -- a coarse cover
-plus the local peaks of every signal -- checks all rows of the 10x finer grid
-after each solve, adds the violated ones and re-solves from there.  The grid is
-a subset of the fine grid, so both are met at the end.
+dW/dz, see :mod:`dynid_env.design.problem`).  The kinematic limits are linear in
+z; rather than hand SLSQP one row per sample and limit (24 000 rows for the
+paper's setup), each limited signal contributes one constraint per local
+maximum, following its peak as it moves (:mod:`dynid_env.design.limit_rows`).
+Torque limits are rows at fine-grid samples near their bound, added after each
+solve where the fine grid shows a new peak.  The end point is scaled into the
+limits at every instant (:meth:`DesignProblem.certified_scale`) and into the
+torque bound on the fine grid (:func:`dynid_env.design.starts.feasible_scale`).
 
 The Coulomb columns sgn(dq) are replaced by tanh(dq/eps) during the search
 with eps decreasing (continuation, default 0.01 then 0.003 rad/s).  All stages
@@ -25,7 +28,7 @@ every value reported in :class:`DesignResult` is recomputed with the exact
 model (eps = 0).
 
 Starts are random feasible points: a seeded random direction scaled into the
-limits (the feasible set is convex and contains the zero trajectory).  Each
+limits (the feasible set is star-shaped around the arm resting at q_home).  Each
 start screens 32 such candidates by merit, runs 20 SLSQP steps from the 4 best
 on the search grid and continues from the best of those.  Start ``i`` of seed
 ``s`` uses ``numpy.random.default_rng([s, i])``, so a start is reproducible on
@@ -37,183 +40,40 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize
 
+from dynid_env.design.evaluator import Evaluator
+from dynid_env.design.limit_rows import PeakConstraints, TorqueRows
 from dynid_env.design.problem import DesignProblem
+from dynid_env.design.random_trajectory import random_excitation
+from dynid_env.design.results import (TABLE1_CRITERIA, DesignProgress, DesignResult, DesignStart,
+                                      evaluate_all_criteria, resolve_criterion)
+from dynid_env.design.starts import (SCREEN_PENALTY, check_identifiable, feasible_scale, formulation, grid_view,
+                                     screened_starts)
+from dynid_env.design.torque import DEFAULT_TORQUE_FRACTION, torque_limit
 from dynid_env.errors import InfeasibleError, InputError
 from dynid_env.input_checks import reject_unknown
-from dynid_env.trajectory.fourier import FourierTrajectory
+from dynid_env.trajectory.limits import TrajectoryLimits
 
-__all__ = ["design_trajectory", "random_excitation", "DesignResult", "DesignStart", "resolve_criterion",
-           "evaluate_all_criteria", "TABLE1_CRITERIA"]
-
-#: Criteria reported for every optimum (the paper's Table 1 rows with default weights, F2 included).
-TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard")
+__all__ = ["design_trajectory", "random_excitation", "DesignResult", "DesignStart", "DesignProgress",
+           "resolve_criterion", "evaluate_all_criteria", "TABLE1_CRITERIA", "DEFAULT_SIGN_EPS",
+           "DEFAULT_TORQUE_FRACTION"]
 
 DEFAULT_SIGN_EPS = (0.01, 0.003)
-#: weight of constraint violations in the merit used to rank candidate starts
-_SCREEN_PENALTY = 0.1
-#: rows of the coarse cover handed to SLSQP besides the near-active ones (all signals together)
-_COVER_ROWS = 600
 _log = logging.getLogger(__name__)
-
-
-@dataclass
-class DesignStart:
-    """One optimisation start.
-
-    Attributes
-    ----------
-    trajectory : FourierTrajectory
-    value : float
-        The design criterion's exact value (``criterion.evaluate``, lower is better).
-    criteria : dict
-        Exact values of every Table 1 criterion (``TABLE1_CRITERIA``) and of the design criterion.
-    constraints : dict
-        The criterion's own constraints (``>= 0`` met), exact model.
-    grid, fine : dict
-        :meth:`LimitReport.to_dict` of the limits on the sampling grid and on the 10x grid.
-    boundary_residual : float
-        ``max |q|, |dq|, |ddq|`` at t0.
-    feasible : bool
-        Limits met on the grid (violation <= 1e-6) and criterion constraints met (>= -tol).
-    iterations, evaluations : int
-        SLSQP iterations and objective evaluations, all stages and active-set rounds.
-    wall_time : float
-        Seconds for this start.
-    status : str
-        Solver message of the last stage.
-    success : bool
-        The last SLSQP run reported success.
-    """
-
-    index: int
-    seed: int
-    trajectory: FourierTrajectory
-    z: np.ndarray
-    value: float
-    criteria: dict
-    constraints: dict
-    grid: dict
-    fine: dict
-    boundary_residual: float
-    feasible: bool
-    iterations: int
-    evaluations: int
-    wall_time: float
-    status: str
-    success: bool
-    active_rows: int = 0
-
-    def to_dict(self) -> dict:
-        return {
-            "index": self.index, "seed": self.seed, "value": _num(self.value),
-            "criteria": {k: _num(v) for k, v in self.criteria.items()},
-            "constraints": {k: _num(v) for k, v in self.constraints.items()},
-            "limits_grid": self.grid, "limits_fine": self.fine,
-            "boundary_residual": self.boundary_residual, "feasible": self.feasible,
-            "iterations": self.iterations, "evaluations": self.evaluations,
-            "wall_time": self.wall_time, "status": self.status, "success": self.success,
-            "active_rows": self.active_rows,
-        }
-
-
-@dataclass
-class DesignResult:
-    """All starts of one design run and the best feasible one.
-
-    ``best`` is the feasible start with the lowest criterion value;
-    ``trajectory``, ``value`` and ``criteria`` forward to it.
-    """
-
-    criterion: object
-    starts: list
-    settings: dict
-    wall_time: float
-    best_index: int = field(default=0)
-
-    @property
-    def best(self) -> DesignStart:
-        return self.starts[self.best_index]
-
-    @property
-    def trajectory(self) -> FourierTrajectory:
-        return self.best.trajectory
-
-    @property
-    def value(self) -> float:
-        return self.best.value
-
-    @property
-    def criteria(self) -> dict:
-        return self.best.criteria
-
-    def values(self, key: str) -> np.ndarray:
-        """One criterion's exact value at every start, shape (starts,)."""
-        return np.array([s.criteria[key] for s in self.starts])
-
-    def to_dict(self) -> dict:
-        return {
-            "criterion": self.criterion.name, "options": _jsonable(self.criterion.options),
-            "settings": self.settings, "wall_time": self.wall_time, "best_index": self.best_index,
-            "starts": [s.to_dict() for s in self.starts],
-        }
-
-
-def resolve_criterion(criterion, options: dict | None = None, *, host=None):
-    """A criterion instance from a name (via the plugin host), a class or an instance."""
-    from dynid_env.plugins.criterion import Criterion
-
-    options = dict(options or {})
-    if isinstance(criterion, Criterion):
-        if options:
-            raise InputError("options given together with a criterion instance; pass the class or a name")
-        return criterion
-    if isinstance(criterion, type) and issubclass(criterion, Criterion):
-        return criterion(**options)
-    if isinstance(criterion, str):
-        if host is None:
-            from dynid_env.plugins import get_host
-
-            host = get_host()
-        cls = _lookup(host, criterion)
-        return cls(**options)
-    raise InputError(f"expected a criterion name, class or instance, got {type(criterion).__name__}")
-
-
-def _lookup(host, name: str):
-    reg = host.criteria
-    try:
-        return reg.get(name)
-    except Exception as first:  # try aliases (F1..F4 etc.) before reporting the original error
-        for other in reg.names():
-            cls = reg.get(other)
-            if name.lower() in (a.lower() for a in getattr(cls, "aliases", ())):
-                return cls
-        raise first
-
-
-def evaluate_all_criteria(W, Sigma=None, *, host=None, extra=None) -> dict:
-    """Exact values of every Table 1 criterion (default weights) at ``W``; ``extra`` adds instances."""
-    out = {}
-    for name in TABLE1_CRITERIA:
-        crit = resolve_criterion(name, host=host)
-        out[name] = crit.evaluate(W, Sigma=Sigma if crit.needs_sigma else None)
-    for crit in extra or ():
-        out[crit.name] = crit.evaluate(W, Sigma=Sigma if crit.needs_sigma else None)
-    return out
 
 
 def design_trajectory(model, criterion="cond", *, options: dict | None = None, limits=None, n_harmonics: int = 5,
                       period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
+                      q_home="mid", torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None,
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
                       start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
-                      shortlist_iterations: int = 20, finalists: int = 1, progress=None, host=None, initial=None,
+                      shortlist_iterations: int = 20, finalists: int = 1, progress=None,
+                      progress_interval: float | None = None, host=None, initial=None,
                       **unknown) -> DesignResult:
-    """Optimise an excitation trajectory for ``criterion`` under joint limits.
+    """Optimise an excitation trajectory for ``criterion`` under joint and torque limits.
 
     Parameters
     ----------
@@ -225,14 +85,25 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         A registered name (``"cond"``, ``"dopt"``, ``"cond_dopt"``, aliases ``F1``..``F4``).
     options : dict
         Hyperparameters for the criterion (``{"omega2": -75}``).
-    limits : TrajectoryLimits or an object with lower/upper/velocity/acceleration
-        Defaults to ``model.limits``.
+    limits : TrajectoryLimits or an object with lower/upper/velocity/acceleration[/effort]
+        Defaults to ``model.limits`` (a robot's URDF limits, effort included);
+        :func:`~dynid_env.trajectory.limits.override_limits` overrides some of them.
     n_harmonics, period, rate : int, float (s), float (Hz)
         Fourier series and sampling grid (``M = round(period*rate)`` samples).
     Sigma : None or array
         Noise variances: per joint (n_dof,), per row (M*n_dof,) or a full matrix.
     starts, seed : int
         Number of random feasible starts; start ``i`` uses ``default_rng([seed, i])``.
+    q_home : "mid" (default), "zero" or array (n_dof,)
+        The posture the excitation is centred on; it starts and ends at rest there
+        (``q(0) = q(T) = q_home``, ``dq = ddq = 0``).  "mid": the middle of each joint's range
+        (see :func:`~dynid_env.trajectory.limits.home_posture`).
+    torque_fraction : float in (0, 1] or None
+        The nominal model's torques (friction included) stay within this share of each joint's
+        effort limit (``limits.effort``; joints without one are free).  None: no torque limits.
+    theta : array or None
+        Parameters of ``model`` for the torque limits (default: the model's nominal ones,
+        e.g. a base-parameter model's URDF values).
     sign_eps : sequence of float
         Continuation of the tanh width replacing sgn(dq) during the search.
     maxiter, ftol : SLSQP settings per stage.
@@ -250,8 +121,10 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         With ``finalists > 1`` that many shortlisted points are first converged on
         the search grid and the best continues (slightly better optima of
         multi-modal criteria for ~1.5x the time; default 1).
-    progress : callable(index, starts, DesignStart) or None
-        Called after each start (the CLI draws its progress bar with it).
+    progress : callable(index, starts, report) or None
+        Called with a :class:`DesignStart` after each start (the CLI draws its progress bar
+        with it) and, if ``progress_interval`` is set, with a :class:`DesignProgress` at most
+        every ``progress_interval`` seconds inside a start that runs longer than that.
     initial : FourierTrajectory or None
         Start the first run from this trajectory instead of a random point.
 
@@ -262,9 +135,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     Raises
     ------
     InfeasibleError
-        Limits that exclude q = 0, too few harmonics or samples for the
-        parameters, or no start meeting the criterion's constraints (e.g. an
-        unattainable ``omega2``); the message names the constraint.
+        A home posture on or outside a joint's limits, a static torque at home above its bound,
+        too few harmonics or samples for the parameters, or no start meeting the criterion's
+        constraints (e.g. an unattainable ``omega2``); the message names the joint or constraint.
     """
     reject_unknown(unknown, "design_trajectory", [])
     t_all = time.perf_counter()
@@ -278,26 +151,30 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     sign_eps = tuple(float(e) for e in np.atleast_1d(sign_eps))
     if not sign_eps or any(not e > 0 for e in sign_eps):
         raise InputError(f"expected sign_eps to be positive widths, got {sign_eps!r}")
-    problem = DesignProblem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma)
+    if progress_interval is not None and not float(progress_interval) > 0:
+        raise InputError(f"expected progress_interval > 0 seconds or None, got {progress_interval!r}")
+    problem = build_problem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma,
+                            q_home=q_home, torque_fraction=torque_fraction, theta=theta)
     sigma_for = problem.Sigma if crit.needs_sigma else None
     form = crit.formulation(Sigma=sigma_for)
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
-    _check_identifiable(problem, np.random.default_rng([int(seed), 10_000]), start_scale)
+    check_identifiable(problem, np.random.default_rng([int(seed), 10_000]), start_scale)
     results = []
     for i in range(int(starts)):
         t0 = time.perf_counter()
+        tick = _ticker(progress, progress_interval, i, int(starts), t0)
         rng = np.random.default_rng([int(seed), i])
         nit_short = 0
         if i == 0 and initial is not None:
             z0 = problem.z_from_trajectory(initial)
         else:
-            cands = _screened_starts(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride,
-                                     keep=shortlist)
+            cands = screened_starts(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride,
+                                    keep=shortlist)
             z0, nit_short = _shortlist(problem, crit, cands, eps=sign_eps[0], stride=search_stride,
                                        iterations=shortlist_iterations, finalists=finalists, maxiter=maxiter,
-                                       ftol=ftol)
+                                       ftol=ftol, tick=tick)
         run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
-                        search_stride=search_stride)
+                        search_stride=search_stride, tick=tick, nit0=nit_short)
         run["nit"] += nit_short
         res = _finish(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
         res.wall_time = time.perf_counter() - t0
@@ -310,7 +187,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     best = min(feasible, key=lambda r: (r.value, r.index))
     settings = {"n_dof": problem.n_dof, "n_params": problem.n_params, "n_harmonics": problem.n_harmonics,
                 "period": problem.period, "rate": problem.rate, "n_samples": problem.n_samples,
-                "limits": problem.limits.to_dict(), "seed": int(seed), "starts": int(starts),
+                "limits": problem.limits.to_dict(), "q_home": problem.q_home.tolist(),
+                "torque_fraction": None if problem.torque is None else problem.torque.fraction,
+                "seed": int(seed), "starts": int(starts),
                 "sign_eps": list(sign_eps), "maxiter": maxiter, "ftol": ftol,
                 "param_names": list(getattr(model, "param_names", [])),
                 "sigma": None if problem.Sigma is None else _sigma_summary(problem)}
@@ -318,82 +197,39 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                         wall_time=time.perf_counter() - t_all, best_index=best.index)
 
 
-def random_excitation(model, *, limits=None, n_harmonics: int = 5, period: float = 20.0, rate: float = 100.0,
-                      fill: float = 0.8, seed: int = 0):
-    """A random, not optimised, trajectory of the same family: for measuring the noise (paper 4.2).
-
-    A seeded random direction of the Fourier coefficients (``q = dq = ddq = 0``
-    at t0, like every design) scaled so that its largest signal reaches ``fill``
-    of its limit -- at every instant, as :meth:`DesignProblem.certified_scale`
-    bounds it.  Returns ``(trajectory, criteria)``: a
-    :class:`~dynid_env.trajectory.fourier.FourierTrajectory` and every Table 1
-    criterion at it (on the ``rate`` grid, unit noise).
-    """
-    if not 0.0 < float(fill) <= 1.0:
-        raise InputError(f"fill must be in (0, 1] (a share of the limits), got {fill}")
-    problem = DesignProblem(model, limits if limits is not None else model.limits, n_harmonics=n_harmonics,
-                            period=period, rate=rate)
-    d, s = _random_direction(problem, np.random.default_rng(int(seed)), problem.certified_scale)
-    z = d * s * float(fill)
-    return problem.trajectory(z), evaluate_all_criteria(problem.observation_matrix(z, sign_eps=0.0))
+def build_problem(model, limits, *, n_harmonics=5, period=20.0, rate=100.0, Sigma=None, q_home="mid",
+                  torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None) -> DesignProblem:
+    """The :class:`DesignProblem` of a setting, torque limits included (and checked at ``q_home``)."""
+    limits = TrajectoryLimits.from_model(limits)
+    if limits.n_dof != int(model.n_dof):
+        raise InputError(f"expected limits for {model.n_dof} joints, got {limits.n_dof}")
+    torque = torque_limit(model, limits, fraction=torque_fraction, theta=theta)
+    problem = DesignProblem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma,
+                            q_home=q_home, torque=torque)
+    if torque is not None:
+        torque.check_home(problem.q_home, getattr(model, "joint_names", None))
+    return problem
 
 
-# -- internals --------------------------------------------------------------------------
-def _check_identifiable(problem: DesignProblem, rng, start_scale) -> None:
-    """Fail early when W cannot have full column rank for any trajectory of this family."""
-    W = problem.observation_matrix(_random_start(problem, rng, start_scale), sign_eps=0.0)
-    rank = int(np.linalg.matrix_rank(W))
-    if rank < problem.n_params:
-        raise InfeasibleError(
-            f"the observation matrix has rank {rank} < {problem.n_params} parameters at a random trajectory: "
-            f"too few harmonics (N = {problem.n_harmonics}) or samples (M = {problem.n_samples}) for the "
-            f"parameters, or the model's parameters are not identifiable (use compute_base_parameters)")
+def _ticker(progress, interval, index, starts, t0):
+    """A function ``tick(stage, eps, iteration, value_fn)`` reporting a :class:`DesignProgress`
+    at most every ``interval`` s (None without a callback or an interval)."""
+    if progress is None or interval is None:
+        return None
+    last = [t0]
 
-
-def _random_direction(problem: DesignProblem, rng, scale):
-    """A seeded random direction ``d`` of z and ``scale(d)``, the largest feasible multiple of it."""
-    for _ in range(20):
-        d = rng.standard_normal(problem.n_z)
-        s = scale(d)
-        if math.isfinite(s) and s > 0:
-            return d, s
-    raise InfeasibleError("no random trajectory fits the limits (every direction is blocked); "
-                          "check that the limits leave room around q = 0")
-
-
-def _random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
-    lo, hi = start_scale
-    d, s = _random_direction(problem, rng, problem.max_feasible_scale)
-    return d * s * rng.uniform(lo, hi)
-
-
-def _screened_starts(problem: DesignProblem, crit, rng, start_scale, screen: int, eps: float, stride: int,
-                     keep: int):
-    """The ``keep`` best of ``screen`` random feasible points by ``objective + 0.1 * sum(constraint violations)``.
-
-    Screening costs one W evaluation per candidate on the search grid and lifts
-    the median optimum a lot on multi-modal problems (cond-type criteria).
-    """
-    if screen <= 1:
-        return [_random_start(problem, rng, start_scale)]
-    grid = _view(problem, stride)
-    form = _formulation(crit, grid)
-    scored = []
-    for k in range(int(screen)):
-        z = _random_start(problem, rng, start_scale)
-        W = grid.observation_matrix(z, sign_eps=eps)
-        aux = np.asarray(form.initial_aux(W), dtype=float)
-        merit = form.objective(W, aux)
-        c = np.asarray(form.constraints(W, aux), dtype=float)
-        merit += _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
-        if math.isfinite(merit):
-            scored.append((merit, k, z))
-    scored.sort(key=lambda m: (m[0], m[1]))
-    return [z for _, _, z in scored[:max(1, int(keep))]] or [_random_start(problem, rng, start_scale)]
+    def tick(stage, eps, iteration, value_fn):
+        now = time.perf_counter()
+        if now - last[0] >= interval:
+            last[0] = now
+            progress(index, starts, DesignProgress(index=index, starts=starts, stage=stage, eps=eps,
+                                                   iteration=iteration, value=float(value_fn()),
+                                                   elapsed=now - t0))
+    return tick
 
 
 def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterations: int, finalists: int = 1,
-               maxiter: int = 300, ftol: float = 1e-10):
+               maxiter: int = 300, ftol: float = 1e-10, tick=None):
     """Run ``iterations`` SLSQP steps from each candidate on the search grid and return the best end point.
 
     Ranked by the formulation's merit at the end point (objective + 0.1 * violations).
@@ -402,20 +238,20 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
     """
     if len(candidates) == 1:
         return candidates[0], 0
-    grid = _view(problem, stride)
-    form = _formulation(crit, grid)
+    grid = grid_view(problem, stride)
+    form = formulation(crit, grid)
 
     def merit(v):
         W = grid.observation_matrix(v[:problem.n_z], sign_eps=eps)
         aux = v[problem.n_z:]
         c = np.asarray(form.constraints(W, aux), dtype=float)
-        m = form.objective(W, aux) + _SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
+        m = form.objective(W, aux) + SCREEN_PENALTY * float(np.sum(np.maximum(0.0, -c)))
         return m if math.isfinite(m) else np.inf
 
     scored, nit = [], 0
     for k, z0 in enumerate(candidates):
         run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=iterations, ftol=1e-8,
-                        search_stride=stride, max_rounds=1, final_full_grid=False)
+                        search_stride=stride, max_rounds=1, final_full_grid=False, tick=tick, nit0=nit)
         nit += run["nit"]
         scored.append((merit(run["v"]), k, run["v"][:problem.n_z]))
     scored.sort(key=lambda m: (m[0], m[1]))
@@ -424,215 +260,96 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
     final = []
     for m, k, z0 in scored[:finalists]:
         run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=maxiter, ftol=ftol,
-                        search_stride=stride, final_full_grid=False)
+                        search_stride=stride, final_full_grid=False, tick=tick, nit0=nit)
         nit += run["nit"]
         final.append((merit(run["v"]), k, run["v"][:problem.n_z]))
     final.sort(key=lambda m: (m[0], m[1]))
     return final[0][2], nit
 
 
-class _Evaluator:
-    """Caches W(z) and its state derivatives for the current iterate (on ``problem``, possibly a grid view)."""
-
-    def __init__(self, problem: DesignProblem, form, n_aux: int):
-        self.problem, self.form, self.n_aux = problem, form, n_aux
-        self.eps = None
-        self._key = None
-        self.n_eval = 0
-
-    def set_grid(self, problem: DesignProblem, form, eps: float) -> None:
-        self.problem, self.form, self.eps, self._key = problem, form, eps, None
-
-    def _at(self, v, *, derivatives: bool = False):
-        """``W`` at ``v`` (and the state derivatives ``self.D`` when asked); cached per iterate."""
-        key = v.tobytes()
-        if key != self._key:
-            self.W = self.problem.observation_matrix(v[:self.problem.n_z], sign_eps=self.eps)
-            self.D = None
-            self._key = key
-            self.n_eval += 1
-        if derivatives and self.D is None:
-            self.W, self.D = self.problem.linearize(v[:self.problem.n_z], sign_eps=self.eps)
-        return self.W
-
-    def objective(self, v) -> float:
-        f = self.form.objective(self._at(v), v[self.problem.n_z:])
-        # rank-deficient W: a large finite value keeps SLSQP's line search working
-        return float(f) if math.isfinite(f) else 1e20
-
-    def objective_grad(self, v) -> np.ndarray:
-        W = self._at(v, derivatives=True)
-        aux = v[self.problem.n_z:]
-        if not math.isfinite(self.form.objective(W, aux)):
-            return np.zeros_like(v)
-        gw = self.form.objective_gradient(W, aux)
-        if gw is None:
-            return self._fd_gradient(v, lambda u: self.form.objective(self._at(u), u[self.problem.n_z:]))
-        gW, ga = gw
-        if not np.any(gW):
-            gz = np.zeros(self.problem.n_z)  # epigraph objectives depend on aux only
-        else:
-            gz = self.problem.pullback(gW, self.D)
-        return np.concatenate([gz, np.asarray(ga, dtype=float)])
-
-    def constraints(self, v):
-        W = self._at(v)
-        c = np.asarray(self.form.constraints(W, v[self.problem.n_z:]), dtype=float)
-        return np.where(np.isfinite(c), c, -1e20)
-
-    def constraints_jac(self, v):
-        W = self._at(v, derivatives=True)
-        JW, Ja = self.form.constraints_jacobian(W, v[self.problem.n_z:])
-        Jz = self.problem.pullback_rows(JW, self.D)
-        return np.hstack([Jz, np.asarray(Ja, dtype=float).reshape(Jz.shape[0], self.n_aux)])
-
-    def _fd_gradient(self, v, f, h=1e-6):
-        g = np.empty_like(v)
-        for i in range(v.size):
-            e = np.zeros_like(v)
-            e[i] = h
-            g[i] = (f(v + e) - f(v - e)) / (2 * h)
-        return g
-
-
-class _ActiveSet:
-    """Fine-grid limit rows handed to SLSQP: a coarse cover plus rows near their bound."""
-
-    def __init__(self, problem: DesignProblem, n_cover: int | None = None):
-        self.problem = problem
-        self.signals = problem.limit_signals()
-        if n_cover is None:
-            # ~1200 cover rows in all: 100 instants per signal for a 2-joint arm, fewer for
-            # many joints (SLSQP's QP cost grows with rows x variables^2)
-            n_cover = max(24, _COVER_ROWS // max(1, len(self.signals)))
-        mf = problem.t_fine.shape[0]
-        self.mf = mf
-        stride = max(1, mf // n_cover)
-        self.cover = set(range(0, mf, stride))
-        self.rows = [set(self.cover) for _ in self.signals]
-
-    def prune(self, z, keep: float = 0.1) -> None:
-        """Drop rows that are neither in the cover nor within ``keep`` (relative) of their bound at ``z``."""
-        for i, v in enumerate(self.relative_values(z)):
-            near = set(np.flatnonzero(v > 1.0 - keep).tolist())
-            self.rows[i] = (self.rows[i] & near) | self.cover
-
-    def relative_values(self, z):
-        """``sign*s(t)/bound`` on the fine grid per signal (feasible when <= 1)."""
-        p = self.problem
-        return [sgn * (p.P_fine[j][k] @ z[j * p.nz_joint:(j + 1) * p.nz_joint]) / bnd
-                for (j, k, sgn, bnd) in self.signals]
-
-    def add_near(self, z, delta: float) -> int:
-        """Add the local peaks with slack < delta (and neighbours); return the number of new rows."""
-        added = 0
-        for rows, v in zip(self.rows, self.relative_values(z)):
-            peak = (v >= np.roll(v, 1)) & (v >= np.roll(v, -1)) & (v > 1.0 - delta)
-            idx = np.flatnonzero(peak)  # the peak and its neighbours cover a violated stretch
-            new = set()
-            for off in (-8, -3, -1, 0, 1, 3, 8):
-                new.update(((idx + off) % self.mf).tolist())
-            before = len(rows)
-            rows.update(new)
-            added += len(rows) - before
-        return added
-
-    def max_violation(self, z) -> float:
-        return max(float(np.max(v)) for v in self.relative_values(z)) - 1.0
-
-    def matrix(self, n_aux: int):
-        p = self.problem
-        blocks = []
-        for rows, (j, k, sgn, bnd) in zip(self.rows, self.signals):
-            idx = np.fromiter(sorted(rows), dtype=int)
-            block = np.zeros((idx.size, p.n_z + n_aux))
-            block[:, j * p.nz_joint:(j + 1) * p.nz_joint] = sgn * p.P_fine[j][k][idx] / bnd
-            blocks.append(block)
-        return np.vstack(blocks) if blocks else np.zeros((0, p.n_z + n_aux))
-
-
 def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, search_stride: int = 1,
-              max_rounds: int = 8, final_full_grid: bool = True):
+              max_rounds: int = 4, final_full_grid: bool = True, tick=None, nit0: int = 0):
     """Continuation over ``sign_eps`` (all but the last stage on a ``search_stride`` grid view),
-    each stage an active-set loop of SLSQP runs (see module docstring)."""
+    each stage SLSQP under the peak constraints, re-run while torque rows are added (see module docstring)."""
     stages = [(eps, search_stride) for eps in sign_eps[:-1]] + [(sign_eps[-1], 1 if final_full_grid else search_stride)]
     if not final_full_grid:
         stages = stages[:1]
-    grid0 = _view(problem, stages[0][1])
-    form = _formulation(crit, grid0)
+    grid0 = grid_view(problem, stages[0][1])
+    form = formulation(crit, grid0)
     n_aux = int(form.n_aux)
-    ev = _Evaluator(problem, form, n_aux)
     W0 = grid0.observation_matrix(z0, sign_eps=stages[0][0])
     aux0 = np.asarray(form.initial_aux(W0), dtype=float).reshape(n_aux)
     v = np.concatenate([z0, aux0])
     n_con = int(np.size(form.constraints(W0, aux0)))
-    active = _ActiveSet(problem)
-    active.add_near(z0, 0.2)
+    ev = Evaluator(problem, form, n_aux, needs_D=n_con > 0)
+    peaks = PeakConstraints(problem)
+    trows = None
+    if problem.torque is not None and problem.torque.joints.size:
+        trows = TorqueRows(problem, problem.torque)
+        trows.add_near(z0, 0.2, sign_eps=stages[0][0])
     bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
     nit, status, success = 0, "not run", False
     for n_stage, (eps, stride) in enumerate(stages):
-        if n_stage:
-            active.prune(v[:problem.n_z])
-        grid = _view(problem, stride)
-        form = _formulation(crit, grid)
+        grid = grid_view(problem, stride)
+        form = formulation(crit, grid)
         ev.set_grid(grid, form, eps)
+        if trows is not None:
+            trows.eps = eps
         if n_aux:
             # re-seat the auxiliary variables on the new grid/smoothing (keeps the start feasible)
             v[problem.n_z:] = form.initial_aux(ev._at(v))
         for _ in range(max_rounds):
-            A = active.matrix(n_aux)
-            cons = [{"type": "ineq", "fun": (lambda u, A=A: 1.0 - A @ u), "jac": (lambda u, A=A: -A)}]
+            cons = [{"type": "ineq", "fun": peaks.fun, "jac": peaks.jac}]
+            if trows is not None and trows.samples.size:
+                cons.append({"type": "ineq", "fun": trows.fun, "jac": trows.jac})
             if n_con:
                 cons.append({"type": "ineq", "fun": ev.constraints, "jac": ev.constraints_jac})
+            callback = None
+            if tick is not None:
+                count = [nit0 + nit]
+
+                def callback(xk, stage=n_stage, eps=eps, count=count):
+                    count[0] += 1
+                    tick(stage, eps, count[0], lambda: ev.objective(xk))
             res = minimize(ev.objective, v, jac=ev.objective_grad, method="SLSQP",
-                           bounds=bounds if n_aux else None, constraints=cons,
+                           bounds=bounds if n_aux else None, constraints=cons, callback=callback,
                            options={"maxiter": maxiter, "ftol": ftol})
             nit += int(res.nit)
             status, success = str(res.message), bool(res.success)
             moved = not np.array_equal(res.x, v)
             v = np.asarray(res.x, dtype=float)
-            viol = active.max_violation(v[:problem.n_z])
-            _log.debug("eps=%g stride=%d rows=%d nit=%d f=%.6g viol=%.2e %s", eps, stride, A.shape[0], res.nit,
-                       res.fun, viol, res.message)
-            if viol <= 1e-10:
+            z = v[:problem.n_z]
+            viol = peaks.max_violation(z)
+            viol_t = trows.max_violation(z, sign_eps=eps) if trows is not None else -1.0
+            _log.debug("eps=%g stride=%d rows=%d+%d nit=%d f=%.6g viol=%.2e torque %.2e %s", eps, stride,
+                       peaks.n_rows, trows.n_rows if trows is not None else 0, res.nit, res.fun, viol, viol_t,
+                       res.message)
+            if max(viol, viol_t) <= 1e-8:
                 break
-            failed = not res.success and res.status != 9  # 9: iteration limit, worth another round
-            if not moved or (viol > 0.05 and not res.success):
-                # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint) and left the
-                # limits far behind, or is stuck: pull the trajectory back inside by scaling it; rows are
-                # added only where the pulled-back trajectory touches its bounds (a far-out point would
-                # bloat the active set)
+            added = trows.add_near(z, 0.02, sign_eps=eps) if trows is not None else 0
+            if not moved or not res.success or added == 0:
+                # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint) or ended
+                # within its tolerance of a bound: scale the trajectory back inside
                 _repair_limits(problem, v, n_aux, form, ev)
-                if failed or not moved:
-                    break
-            active.add_near(v[:problem.n_z], 0.02)
-        active.add_near(v[:problem.n_z], 0.05)
+                break
+        if trows is not None:
+            trows.add_near(v[:problem.n_z], 0.05, sign_eps=eps)
     # within the limits at every instant, not only on the fine grid (a margin of 1e-7 to 1e-5)
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
-            "active_rows": int(sum(len(r) for r in active.rows))}
+            "active_rows": int(peaks.n_rows + (trows.n_rows if trows is not None else 0))}
 
 
 def _repair_limits(problem: DesignProblem, v, n_aux: int, form, ev, *, certified: bool = False) -> None:
     """Scale ``z = v[:n_z]`` in place into the limits on the fine grid -- or, ``certified``, at every
-    instant (:meth:`DesignProblem.certified_scale`) -- and re-seat the auxiliary variables (the
-    feasible set is star-shaped around the zero trajectory)."""
+    instant (:meth:`DesignProblem.certified_scale`; torques with the between-samples allowance) --
+    and re-seat the auxiliary variables (the feasible set is star-shaped around ``z = 0``)."""
     z = v[:problem.n_z]
-    s = problem.certified_scale(z) if certified else problem.max_feasible_scale(z)
+    s = feasible_scale(problem, z, certified=certified, upto=1.0)
     if s < 1.0:
         v[:problem.n_z] = z * s * (1.0 - 1e-12)
         if n_aux:
             v[problem.n_z:] = form.initial_aux(ev._at(v))
-
-
-def _formulation(crit, grid: DesignProblem):
-    return crit.formulation(Sigma=grid.Sigma if crit.needs_sigma else None)
-
-
-def _view(problem: DesignProblem, stride: int) -> DesignProblem:
-    if stride > 1 and problem.Sigma is not None and problem.Sigma.ndim == 2:
-        return problem  # a full covariance matrix cannot be sub-sampled
-    return problem.view(min(int(stride), max(1, problem.n_samples * problem.n_dof // (4 * problem.n_params))))
 
 
 def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra) -> DesignStart:
@@ -649,13 +366,20 @@ def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra
     tol = float(getattr(crit, "tol", 1e-6))
     feasible = (grid.max_violation <= 1e-6 and math.isfinite(values["cond"])
                 and all(c >= -tol for c in cons.values()))
+    torque = None
+    if problem.torque is not None:
+        tl = problem.torque
+        tau = np.abs(tl.torque(*problem.states(z, fine=True), sign_eps=0.0)).max(axis=0)
+        effort = problem.limits.effort
+        torque = {"fraction": tl.fraction, "peak": tau.tolist(),
+                  "relative": [float(t / e) if math.isfinite(e) else None for t, e in zip(tau, effort)]}
+        feasible = feasible and bool(np.all(tau[tl.joints] <= tl.bound[tl.joints] * (1 + 1e-6)))
     return DesignStart(index=index, seed=seed, trajectory=traj, z=z, value=value, criteria=values,
                        constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
-                       boundary_residual=traj.boundary_residual(), feasible=bool(feasible),
+                       boundary_residual=traj.boundary_residual(q_home=problem.q_home), feasible=bool(feasible),
                        iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
-                       status=run["status"], success=run["success"], active_rows=run["active_rows"])
-
-
+                       status=run["status"], success=run["success"], active_rows=run["active_rows"],
+                       torque=torque)
 def _infeasible_message(crit, form, results) -> str:
     worst = {}
     for r in results:
@@ -681,18 +405,5 @@ def _sigma_summary(problem: DesignProblem):
             return {"per_joint_variance": per_joint.tolist()}
         return {"per_row_variance": "custom"}
     return {"matrix": "custom"}
-
-
-def _num(v):
-    v = float(v)
-    return v if math.isfinite(v) else (None if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-
-
-def _jsonable(d: dict) -> dict:
-    out = {}
-    for k, v in d.items():
-        out[k] = v if isinstance(v, (int, float, str, bool, type(None))) else repr(v)
-    return out
-
 
 

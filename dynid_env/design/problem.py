@@ -3,16 +3,17 @@
 Decision variables
 ------------------
 Per joint the Fourier coefficients ``c_j`` (length ``2N+1``) must satisfy the
-three boundary equalities ``E c_j = 0`` (q = dq = ddq = 0 at t0, see
-:func:`~dynid_env.trajectory.fourier.boundary_matrix`).  They are eliminated
-analytically: ``c_j = Z_j z_j`` with ``Z_j`` a basis of the null space of ``E``
-(``2N-2`` columns), so every iterate meets the boundary conditions to rounding
-error and the optimizer sees only ``n_dof*(2N-2)`` free variables.  The
+three boundary equalities ``E c_j = [q_home_j, 0, 0]`` (at rest at the home
+posture at t0 and T, see :func:`~dynid_env.trajectory.fourier.boundary_matrix`).
+They are eliminated analytically: ``c_j = q_home_j e_q0 + Z_j z_j`` with ``Z_j``
+a basis of the null space of ``E`` (``2N-2`` columns), so every iterate meets the
+boundary conditions to rounding error and the optimizer sees only
+``n_dof*(2N-2)`` free variables; ``z = 0`` is the arm resting at ``q_home``.  The
 columns of ``Z_j`` are scaled so that a unit step in any ``z`` moves the joint
 by at most its limits, which keeps the problem well conditioned.
 
-Samples are linear in ``z``: ``q[:, j] = Pq_j @ z_j`` (likewise dq, ddq), so the
-limits are the linear rows ``L_k,j z_j <= bound`` and the chain rule for any
+Samples are affine in ``z``: ``q[:, j] = q_home_j + Pq_j @ z_j``, ``dq[:, j] = Pdq_j @ z_j``
+(likewise ddq), so the limits are the linear rows ``L_k,j z_j <= bound - home`` and the chain rule for any
 function of ``W`` needs only the state derivatives of the regressor,
 ``dY/dq_j, dY/ddq_j, dY/dddq_j`` at each sample (taken by complex step, the
 regressor being complex-safe with ``sign_eps > 0``).
@@ -24,7 +25,9 @@ import numpy as np
 import scipy.linalg
 
 from dynid_env.errors import InfeasibleError, InputError, ShapeError
-from dynid_env.trajectory.fourier import FourierTrajectory, TrajectoryLimits, boundary_matrix, fourier_basis, time_grid
+from dynid_env.trajectory.fourier import (FourierTrajectory, TrajectoryLimits, boundary_matrix, fourier_basis,
+                                          rest_coefficients, time_grid)
+from dynid_env.trajectory.limits import home_posture
 
 __all__ = ["DesignProblem"]
 
@@ -41,10 +44,15 @@ class DesignProblem:
     limits : TrajectoryLimits or an object with lower/upper/velocity/acceleration
     n_harmonics, period, rate : Fourier series and sampling grid (``M = round(T*rate)``).
     Sigma : None, per-joint variances (n_dof,), per-row variances (M*n_dof,) or a matrix.
+    q_home : "mid" (default), "zero" or array (n_dof,)
+        The posture the trajectory is centred on and rests at (see
+        :func:`~dynid_env.trajectory.limits.home_posture`).
+    torque : None or :class:`~dynid_env.design.torque.TorqueLimit`
+        Torque rows of the nominal model (see :func:`~dynid_env.design.torque.torque_limit`).
     """
 
     def __init__(self, model, limits, *, n_harmonics: int = 5, period: float = 20.0, rate: float = 100.0,
-                 Sigma=None, fine_factor: int = 10):
+                 Sigma=None, fine_factor: int = 10, q_home="mid", torque=None):
         self.model = model
         self.n_dof = int(model.n_dof)
         self.n_params = int(model.n_params)
@@ -56,6 +64,7 @@ class DesignProblem:
         if limits.n_dof != self.n_dof:
             raise ShapeError(f"expected limits for {self.n_dof} joints, got {limits.n_dof}")
         self.limits = limits
+        self.q_home = home_posture(limits, q_home, joint_names=getattr(model, "joint_names", None))
         self.t = time_grid(self.period, self.rate)
         self.t_fine = time_grid(self.period, self.rate, oversample=fine_factor)
         self.n_samples = self.t.shape[0]
@@ -64,12 +73,13 @@ class DesignProblem:
 
         E = boundary_matrix(self.n_harmonics, self.period)
         Z0 = scipy.linalg.null_space(E)  # (2N+1, 2N-2), orthonormal
+        self.x_home = rest_coefficients(self.q_home, self.n_harmonics)
         bq, bdq, bddq = fourier_basis(self.t, self.n_harmonics, self.period)
         fq, fdq, fddq = fourier_basis(self.t_fine, self.n_harmonics, self.period)
         self.Z, self.P, self.P_fine = [], [], []
         for j in range(self.n_dof):
-            bound = np.array([max(abs(limits.lower[j]), abs(limits.upper[j])), limits.velocity[j],
-                              limits.acceleration[j]])
+            bound = np.array([max(limits.upper[j] - self.q_home[j], self.q_home[j] - limits.lower[j]),
+                              limits.velocity[j], limits.acceleration[j]])
             bound = np.where(np.isfinite(bound), bound, 1.0)
             peak = np.stack([np.abs(B @ Z0).max(axis=0) for B in (fq, fdq, fddq)])  # (3, nz)
             scale = (peak / bound[:, None]).max(axis=0)
@@ -81,6 +91,7 @@ class DesignProblem:
         self.n_z = self.n_dof * self.nz_joint
         self.stride = 1
         self.weight = 1.0
+        self.torque = torque
 
     def view(self, stride: int) -> "DesignProblem":
         """The same problem on every ``stride``-th grid sample, rows weighted by ``sqrt(stride)``.
@@ -108,13 +119,7 @@ class DesignProblem:
 
     # -- setting checks ------------------------------------------------------------------
     def _check_feasible_setting(self) -> None:
-        lim = self.limits
-        bad = np.flatnonzero((lim.lower > 0) | (lim.upper < 0))
-        if bad.size:
-            j = bad[0]
-            raise InfeasibleError(
-                f"position limit of joint {j + 1} [{lim.lower[j]:g}, {lim.upper[j]:g}] excludes 0, but the "
-                f"boundary constraint q(t0) = 0 requires it; shift the joint offset or widen the limit")
+        # q_home strictly inside the position limits is checked by home_posture (naming the joint)
         if self.n_harmonics < 2:
             raise InfeasibleError(
                 f"too few harmonics: with N = {self.n_harmonics} the 3 boundary equalities q = dq = ddq = 0 "
@@ -148,8 +153,8 @@ class DesignProblem:
     def max_feasible_scale(self, z) -> float:
         """Largest ``s`` with ``s z`` within the limits on the fine grid.
 
-        The feasible set is convex and contains 0 (the boundary conditions put
-        q = 0 inside the limits), so every ``s' <= s`` is feasible too.
+        The feasible set is convex and contains 0 (the arm resting at ``q_home``,
+        strictly inside the limits), so every ``s' <= s`` is feasible too.
         """
         worst = 0.0
         for (j, k, sgn, bnd) in self.limit_signals():
@@ -183,12 +188,13 @@ class DesignProblem:
         return np.inf if worst == 0 else 1.0 / worst
 
     def limit_signals(self):
-        """``(joint, kind, sign, bound)`` of every finite one-sided limit: ``sign * s_kind,j(t) <= bound``."""
+        """``(joint, kind, sign, bound)`` of every finite one-sided limit: ``sign * s_kind,j(t) <= bound``
+        where ``s`` is the excursion from the home posture (``q - q_home``, ``dq``, ``ddq``); bound > 0."""
         lim = self.limits
         out = []
         for j in range(self.n_dof):
-            up = (lim.upper[j], lim.velocity[j], lim.acceleration[j])
-            lo = (-lim.lower[j], lim.velocity[j], lim.acceleration[j])
+            up = (lim.upper[j] - self.q_home[j], lim.velocity[j], lim.acceleration[j])
+            lo = (self.q_home[j] - lim.lower[j], lim.velocity[j], lim.acceleration[j])
             for k in range(3):
                 for sgn, bnd in ((1.0, up[k]), (-1.0, lo[k])):
                     if np.isfinite(bnd):
@@ -200,19 +206,20 @@ class DesignProblem:
         """``q, dq, ddq`` each of shape (M, n_dof) on the grid (or the fine grid)."""
         P = self.P_fine if fine else self.P
         zs = np.asarray(z).reshape(self.n_dof, self.nz_joint)
-        return tuple(np.column_stack([P[j][k] @ zs[j] for j in range(self.n_dof)]) for k in range(3))
+        q, dq, ddq = (np.column_stack([P[j][k] @ zs[j] for j in range(self.n_dof)]) for k in range(3))
+        return q + self.q_home, dq, ddq
 
     def coefficients(self, z) -> np.ndarray:
         """Flat Fourier coefficient vector ``x`` (joint-major, see :class:`FourierTrajectory`)."""
         zs = np.asarray(z).reshape(self.n_dof, self.nz_joint)
-        return np.concatenate([self.Z[j] @ zs[j] for j in range(self.n_dof)])
+        return self.x_home + np.concatenate([self.Z[j] @ zs[j] for j in range(self.n_dof)])
 
     def trajectory(self, z) -> FourierTrajectory:
         return FourierTrajectory.from_vector(self.coefficients(z), self.n_dof, self.n_harmonics, self.period)
 
     def z_from_trajectory(self, traj: FourierTrajectory) -> np.ndarray:
         """Inverse of :meth:`coefficients` for a trajectory meeting the boundary conditions."""
-        c = traj.to_vector().reshape(self.n_dof, -1)
+        c = (traj.to_vector() - self.x_home).reshape(self.n_dof, -1)
         return np.concatenate([np.linalg.lstsq(self.Z[j], c[j], rcond=None)[0] for j in range(self.n_dof)])
 
     def observation_matrix(self, z, *, sign_eps: float = 0.0) -> np.ndarray:
@@ -235,6 +242,15 @@ class DesignProblem:
         if self.stride > 1:
             return W * self.weight, D * self.weight
         return W, D
+
+    def gradient(self, G, z, *, sign_eps: float) -> np.ndarray:
+        """``dF/dz`` (n_z,) from ``G = dF/dW`` at ``z`` without the state derivatives ``D``
+        (:func:`~dynid_env.design.state_gradient.state_gradient`); equals ``pullback(G, D)``."""
+        from dynid_env.design.state_gradient import state_gradient
+
+        G = np.asarray(G, dtype=float) * (self.weight if self.stride > 1 else 1.0)
+        h = state_gradient(self.model, *self.states(z), G, sign_eps=sign_eps)
+        return self._to_z(h[None])[0]
 
     def pullback(self, G, D) -> np.ndarray:
         """Chain rule: ``dF/dz`` (n_z,) from ``G = dF/dW`` (shape of W) and ``D`` of :meth:`linearize`."""

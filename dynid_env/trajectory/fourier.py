@@ -24,13 +24,13 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from dynid_env.errors import InputError, ShapeError
-from dynid_env.input_checks import as_float_array, check_finite, check_limit_values
+from dynid_env.input_checks import as_float_array, check_finite
+from dynid_env.trajectory.limits import LimitReport, TrajectoryLimits
 
 __all__ = [
     "FourierTrajectory",
@@ -38,6 +38,7 @@ __all__ = [
     "LimitReport",
     "fourier_basis",
     "boundary_matrix",
+    "rest_coefficients",
     "time_grid",
     "read_samples_csv",
 ]
@@ -97,102 +98,28 @@ def fourier_basis(t, n_harmonics: int, period: float):
 
 
 def boundary_matrix(n_harmonics: int, period: float, t0: float = 0.0) -> np.ndarray:
-    """Rows of ``E c_j = 0`` imposing ``q_j(t0) = dq_j(t0) = ddq_j(t0) = 0``.
+    """Rows ``E`` of the boundary conditions of one joint: ``E c_j = [q_home_j, 0, 0]`` imposes
+    ``q_j(t0) = q_home_j`` and ``dq_j(t0) = ddq_j(t0) = 0`` (at rest at the home posture).
 
-    Returns an array of shape ``(3, 2N+1)`` (one joint).  By periodicity the same
-    holds at ``t0 + T``.
+    Returns an array of shape ``(3, 2N+1)``.  By periodicity the same holds at ``t0 + T``.
+    Its solutions are ``c_j = q_home_j e_q0 + Z z`` (``e_q0`` the offset coefficient,
+    ``Z`` a null-space basis of ``E``): see :func:`rest_coefficients`.
     """
     bq, bdq, bddq = fourier_basis(np.array([float(t0)]), n_harmonics, period)
     return np.vstack([bq, bdq, bddq])
 
 
-@dataclass(frozen=True)
-class TrajectoryLimits:
-    """Joint limits a trajectory must respect, each of shape ``(n_dof,)``.
+def rest_coefficients(q_home, n_harmonics: int) -> np.ndarray:
+    """Coefficients ``x`` (joint-major, length ``n_dof*(2N+1)``) of the trajectory resting at
+    ``q_home`` (shape (n_dof,)): every ``a``, ``b`` zero and ``q0 = q_home``.
 
-    ``lower <= q <= upper``, ``|dq| <= velocity``, ``|ddq| <= acceleration``.
+    A particular solution of the boundary conditions of :func:`boundary_matrix` at any ``t0``.
     """
-
-    lower: np.ndarray
-    upper: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-
-    def __post_init__(self):
-        arrays = {}
-        n = None
-        for name in ("lower", "upper", "velocity", "acceleration"):
-            arr = np.atleast_1d(as_float_array(getattr(self, name), f"limits.{name}"))
-            if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
-                raise ShapeError(f"expected limits.{name} of shape ({n if n else 'n_dof'},), got {arr.shape}")
-            n = arr.shape[0]
-            arrays[name] = arr.copy()
-        check_limit_values(arrays, positive=("velocity", "acceleration"))
-        for name, arr in arrays.items():
-            arr.flags.writeable = False
-            object.__setattr__(self, name, arr)
-
-    @property
-    def n_dof(self) -> int:
-        return int(self.lower.shape[0])
-
-    @classmethod
-    def symmetric(cls, n_dof: int, position: float, velocity: float, acceleration: float) -> "TrajectoryLimits":
-        """Same bounds ``|q| <= position`` etc. for ``n_dof`` joints."""
-        ones = np.ones(int(n_dof))
-        return cls(-position * ones, position * ones, velocity * ones, acceleration * ones)
-
-    @classmethod
-    def from_model(cls, limits) -> "TrajectoryLimits":
-        """From a model's ``limits`` (any object with lower/upper/velocity/acceleration)."""
-        try:
-            return cls(limits.lower, limits.upper, limits.velocity, limits.acceleration)
-        except AttributeError as exc:
-            raise InputError(f"expected an object with lower, upper, velocity, acceleration; got "
-                             f"{type(limits).__name__}") from exc
-
-    def to_dict(self) -> dict:
-        return {k: [float(v) for v in getattr(self, k)] for k in ("lower", "upper", "velocity", "acceleration")}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "TrajectoryLimits":
-        try:
-            return cls(d["lower"], d["upper"], d["velocity"], d["acceleration"])
-        except KeyError as exc:
-            raise InputError(f"limits record lacks key {exc.args[0]!r}") from exc
-
-
-@dataclass(frozen=True)
-class LimitReport:
-    """Distance of a sampled trajectory to its limits.
-
-    ``margin[kind]`` has shape ``(n_dof,)``: the smallest ``limit - |value|`` over
-    the samples (for positions ``min(upper - q, q - lower)``); negative means
-    violated.  ``relative_violation`` is the largest violation divided by the
-    limit (0 when everything is inside).
-    """
-
-    margin: dict = field(default_factory=dict)
-    n_samples: int = 0
-
-    @property
-    def worst_margin(self) -> float:
-        return float(min(np.min(v) for v in self.margin.values()))
-
-    @property
-    def max_violation(self) -> float:
-        return float(max(0.0, -self.worst_margin))
-
-    relative_violation: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        return self.max_violation == 0.0
-
-    def to_dict(self) -> dict:
-        return {"n_samples": self.n_samples, "max_violation": self.max_violation,
-                "relative_violation": self.relative_violation,
-                "margin": {k: [float(x) for x in v] for k, v in self.margin.items()}}
+    n = _harmonics(n_harmonics)
+    q_home = np.atleast_1d(as_float_array(q_home, "q_home", ndim=1))
+    c = np.zeros((q_home.shape[0], 2 * n + 1))
+    c[:, 2 * n] = q_home
+    return c.reshape(-1)
 
 
 class FourierTrajectory:
@@ -253,9 +180,13 @@ class FourierTrajectory:
         c = np.hstack([self.a, self.b, self.q0[:, None]]).T  # (2N+1, n_dof)
         return bq @ c, bdq @ c, bddq @ c
 
-    def boundary_residual(self, t0: float = 0.0) -> float:
-        """``max |q(t0)|, |dq(t0)|, |ddq(t0)|`` over joints (0 for an exact design)."""
+    def boundary_residual(self, t0: float = 0.0, q_home=0.0) -> float:
+        """``max |q(t0) - q_home|, |dq(t0)|, |ddq(t0)|`` over joints (0 for an exact design).
+
+        ``q_home``: a scalar or shape (n_dof,), the posture the trajectory should rest at.
+        """
         q, dq, ddq = self.sample(np.array([float(t0)]))
+        q = q - np.broadcast_to(np.asarray(q_home, dtype=float), (self.n_dof,))
         return float(np.max(np.abs(np.concatenate([q, dq, ddq], axis=None))))
 
     def check_limits(self, limits: TrajectoryLimits, t) -> LimitReport:

@@ -92,7 +92,8 @@ def test_numerical_base_parameters_of_a_urdf_arm():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(n_harmonics=1), "too few harmonics"),
-    (dict(limits=TrajectoryLimits([0.5, -1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0])), "excludes 0"),
+    (dict(limits=TrajectoryLimits([0.5, -1.0], [1.0, 1.0], [1.0, 1.0], [1.0, 1.0]), q_home="zero"),
+     r"home posture of joint 1 at 0 rad is not strictly inside its position limits \[0.5, 1\]"),
     (dict(n_harmonics=2, rate=0.2), "too few samples"),
 ])
 def test_infeasible_settings_name_the_constraint(model, kwargs, match):

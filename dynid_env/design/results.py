@@ -1,0 +1,209 @@
+"""What a design run returns (:class:`DesignResult`, :class:`DesignStart`, :class:`DesignProgress`)
+and the criterion look-up and evaluation shared by the design stage."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dynid_env.errors import InputError
+from dynid_env.trajectory.fourier import FourierTrajectory
+
+__all__ = ["DesignResult", "DesignStart", "DesignProgress", "resolve_criterion", "evaluate_all_criteria",
+           "TABLE1_CRITERIA"]
+
+#: Criteria reported for every optimum (the paper's Table 1 rows with default weights, F2 included).
+TABLE1_CRITERIA = ("armstrong", "cond", "gautier_khalil", "presse_gautier", "dopt", "hadamard")
+
+
+@dataclass(frozen=True)
+class DesignProgress:
+    """A report from inside a running start (see ``progress_interval`` of
+    :func:`~dynid_env.design.optimizer.design_trajectory`).
+
+    Attributes
+    ----------
+    index, starts : the start running and the number of starts
+    stage : int, the continuation stage (0-based) ; eps : its tanh width
+    iteration : SLSQP iterations of this start so far
+    value : float, the formulation's objective at the current iterate (smoothed model, search grid)
+    elapsed : seconds since the start began
+    """
+
+    index: int
+    starts: int
+    stage: int
+    eps: float
+    iteration: int
+    value: float
+    elapsed: float
+
+
+@dataclass
+class DesignStart:
+    """One optimisation start.
+
+    Attributes
+    ----------
+    trajectory : FourierTrajectory
+    value : float
+        The design criterion's exact value (``criterion.evaluate``, lower is better).
+    criteria : dict
+        Exact values of every Table 1 criterion (``TABLE1_CRITERIA``) and of the design criterion.
+    constraints : dict
+        The criterion's own constraints (``>= 0`` met), exact model.
+    grid, fine : dict
+        :meth:`LimitReport.to_dict` of the limits on the sampling grid and on the 10x grid.
+    boundary_residual : float
+        ``max |q - q_home|, |dq|, |ddq|`` at t0.
+    feasible : bool
+        Limits met on the grid (violation <= 1e-6), torques within their design bound (if any)
+        and criterion constraints met (>= -tol).
+    iterations, evaluations : int
+        SLSQP iterations and objective evaluations, all stages and active-set rounds.
+    wall_time : float
+        Seconds for this start.
+    status : str
+        Solver message of the last stage.
+    success : bool
+        The last SLSQP run reported success.
+    active_rows : int
+        Limit rows handed to SLSQP in the last stage (kinematic peaks and torque samples).
+    torque : dict or None
+        With torque limits: ``fraction``, ``peak`` (max |tau| per joint on the fine grid, exact
+        model, N*m), ``relative`` (peak / effort limit per joint, None where unlimited).
+    """
+
+    index: int
+    seed: int
+    trajectory: FourierTrajectory
+    z: np.ndarray
+    value: float
+    criteria: dict
+    constraints: dict
+    grid: dict
+    fine: dict
+    boundary_residual: float
+    feasible: bool
+    iterations: int
+    evaluations: int
+    wall_time: float
+    status: str
+    success: bool
+    active_rows: int = 0
+    torque: dict | None = None
+
+    def to_dict(self) -> dict:
+        return {
+            "index": self.index, "seed": self.seed, "value": _num(self.value),
+            "criteria": {k: _num(v) for k, v in self.criteria.items()},
+            "constraints": {k: _num(v) for k, v in self.constraints.items()},
+            "limits_grid": self.grid, "limits_fine": self.fine,
+            "boundary_residual": self.boundary_residual, "feasible": self.feasible,
+            "iterations": self.iterations, "evaluations": self.evaluations,
+            "wall_time": self.wall_time, "status": self.status, "success": self.success,
+            "active_rows": self.active_rows, "torque": self.torque,
+        }
+
+
+@dataclass
+class DesignResult:
+    """All starts of one design run and the best feasible one.
+
+    ``best`` is the feasible start with the lowest criterion value;
+    ``trajectory``, ``value`` and ``criteria`` forward to it.
+    """
+
+    criterion: object
+    starts: list
+    settings: dict
+    wall_time: float
+    best_index: int = field(default=0)
+
+    @property
+    def best(self) -> DesignStart:
+        return self.starts[self.best_index]
+
+    @property
+    def trajectory(self) -> FourierTrajectory:
+        return self.best.trajectory
+
+    @property
+    def value(self) -> float:
+        return self.best.value
+
+    @property
+    def criteria(self) -> dict:
+        return self.best.criteria
+
+    def values(self, key: str) -> np.ndarray:
+        """One criterion's exact value at every start, shape (starts,)."""
+        return np.array([s.criteria[key] for s in self.starts])
+
+    def to_dict(self) -> dict:
+        return {
+            "criterion": self.criterion.name, "options": _jsonable(self.criterion.options),
+            "settings": self.settings, "wall_time": self.wall_time, "best_index": self.best_index,
+            "starts": [s.to_dict() for s in self.starts],
+        }
+
+
+def resolve_criterion(criterion, options: dict | None = None, *, host=None):
+    """A criterion instance from a name (via the plugin host), a class or an instance."""
+    from dynid_env.plugins.criterion import Criterion
+
+    options = dict(options or {})
+    if isinstance(criterion, Criterion):
+        if options:
+            raise InputError("options given together with a criterion instance; pass the class or a name")
+        return criterion
+    if isinstance(criterion, type) and issubclass(criterion, Criterion):
+        return criterion(**options)
+    if isinstance(criterion, str):
+        if host is None:
+            from dynid_env.plugins import get_host
+
+            host = get_host()
+        cls = _lookup(host, criterion)
+        return cls(**options)
+    raise InputError(f"expected a criterion name, class or instance, got {type(criterion).__name__}")
+
+
+def _lookup(host, name: str):
+    reg = host.criteria
+    try:
+        return reg.get(name)
+    except Exception as first:  # try aliases (F1..F4 etc.) before reporting the original error
+        for other in reg.names():
+            cls = reg.get(other)
+            if name.lower() in (a.lower() for a in getattr(cls, "aliases", ())):
+                return cls
+        raise first
+
+
+def evaluate_all_criteria(W, Sigma=None, *, host=None, extra=None) -> dict:
+    """Exact values of every Table 1 criterion (default weights) at ``W``; ``extra`` adds instances."""
+    out = {}
+    for name in TABLE1_CRITERIA:
+        crit = resolve_criterion(name, host=host)
+        out[name] = crit.evaluate(W, Sigma=Sigma if crit.needs_sigma else None)
+    for crit in extra or ():
+        out[crit.name] = crit.evaluate(W, Sigma=Sigma if crit.needs_sigma else None)
+    return out
+
+
+def _num(v):
+    v = float(v)
+    return v if math.isfinite(v) else (None if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+
+
+def _jsonable(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        out[k] = v if isinstance(v, (int, float, str, bool, type(None))) else repr(v)
+    return out
+
+
+
