@@ -12,10 +12,17 @@ Kinematic limits (:class:`PeakConstraints`)
     one SLSQP run per stage.  If a signal has fewer than ``N`` maxima the list is padded with its
     lowest one.
 
-Torque limits (:class:`TorqueRows`)
-    ``|tau_j(t_m)| / bound_j <= 1`` at fine-grid samples near their bound (local peaks and
-    neighbours), nonlinear in ``z``, with Jacobians from the state derivatives of the torque.
-    Rows are added after each solve where the fine grid shows a new peak near or over the bound.
+Kinematic limits, the alternative (:class:`SampleRows`)
+    Linear rows at fine-grid samples: a coarse cover plus the local peaks near their bound and
+    their neighbours; after each SLSQP run every fine-grid row is checked, violated ones are
+    added and SLSQP re-runs from there.  Exact on the fine grid and cheap when SLSQP's QP is
+    small (few joints), but each round restarts SLSQP, and the rows grow to thousands for
+    many joints.
+
+Torque limits (:class:`TorquePeaks`)
+    ``sign * tau_j(t_m) / bound_j <= 1`` at the ``2N`` highest local maxima (fine-grid samples)
+    of ``+tau_j`` and ``-tau_j``, re-located at every evaluation, nonlinear in ``z``, with
+    Jacobians from the state derivatives of the torque at those samples.
 """
 
 from __future__ import annotations
@@ -24,7 +31,10 @@ import numpy as np
 
 from dynid_env.trajectory.fourier import fourier_basis
 
-__all__ = ["PeakConstraints", "TorqueRows"]
+__all__ = ["PeakConstraints", "SampleRows", "TorquePeaks", "COVER_ROWS"]
+
+#: rows of the coarse cover of :class:`SampleRows` besides the near-active ones (all signals together)
+COVER_ROWS = 600
 
 
 class PeakConstraints:
@@ -101,67 +111,133 @@ class PeakConstraints:
         return J
 
 
-class TorqueRows:
-    """Torque constraints at a growing set of fine-grid samples (see the module docstring)."""
+class SampleRows:
+    """Fine-grid limit rows handed to SLSQP: a coarse cover plus rows near their bound."""
 
-    def __init__(self, problem, torque):
-        self.problem, self.torque = problem, torque
-        self.mf = problem.t_fine.shape[0]
-        self.samples = np.zeros(0, dtype=int)   # fine-grid sample indices with rows
-        self.eps = 0.01
-        self._key = None
+    def __init__(self, problem, n_cover: int | None = None):
+        self.problem = problem
+        self.signals = problem.limit_signals()
+        if n_cover is None:
+            # ~1200 cover rows in all: 100 instants per signal for a 2-joint arm, fewer for
+            # many joints (SLSQP's QP cost grows with rows x variables^2)
+            n_cover = max(24, COVER_ROWS // max(1, len(self.signals)))
+        mf = problem.t_fine.shape[0]
+        self.mf = mf
+        stride = max(1, mf // n_cover)
+        self.cover = set(range(0, mf, stride))
+        self.rows = [set(self.cover) for _ in self.signals]
+
+    def prune(self, z, keep: float = 0.1) -> None:
+        """Drop rows that are neither in the cover nor within ``keep`` (relative) of their bound at ``z``."""
+        for i, v in enumerate(self.relative_values(z)):
+            near = set(np.flatnonzero(v > 1.0 - keep).tolist())
+            self.rows[i] = (self.rows[i] & near) | self.cover
+
+    def relative_values(self, z):
+        """``sign*s(t)/bound`` on the fine grid per signal (feasible when <= 1)."""
+        p = self.problem
+        return [sgn * (p.P_fine[j][k] @ z[j * p.nz_joint:(j + 1) * p.nz_joint]) / bnd
+                for (j, k, sgn, bnd) in self.signals]
+
+    def add_near(self, z, delta: float) -> int:
+        """Add the local peaks with slack < delta (and neighbours); return the number of new rows."""
+        added = 0
+        for rows, v in zip(self.rows, self.relative_values(z)):
+            peak = (v >= np.roll(v, 1)) & (v >= np.roll(v, -1)) & (v > 1.0 - delta)
+            idx = np.flatnonzero(peak)  # the peak and its neighbours cover a violated stretch
+            new = set()
+            for off in (-8, -3, -1, 0, 1, 3, 8):
+                new.update(((idx + off) % self.mf).tolist())
+            before = len(rows)
+            rows.update(new)
+            added += len(rows) - before
+        return added
+
+    def max_violation(self, z) -> float:
+        return max(float(np.max(v)) for v in self.relative_values(z)) - 1.0
+
+    def matrix(self, n_aux: int):
+        p = self.problem
+        blocks = []
+        for rows, (j, k, sgn, bnd) in zip(self.rows, self.signals):
+            idx = np.fromiter(sorted(rows), dtype=int)
+            block = np.zeros((idx.size, p.n_z + n_aux))
+            block[:, j * p.nz_joint:(j + 1) * p.nz_joint] = sgn * p.P_fine[j][k][idx] / bnd
+            blocks.append(block)
+        return np.vstack(blocks) if blocks else np.zeros((0, p.n_z + n_aux))
 
     @property
     def n_rows(self) -> int:
-        return 2 * self.samples.size * self.torque.joints.size
+        return int(sum(len(r) for r in self.rows))
 
-    def _states(self, z, idx):
-        p = self.problem
-        zs = np.asarray(z, dtype=float).reshape(p.n_dof, p.nz_joint)
-        return tuple(np.column_stack([p.P_fine[j][k][idx] @ zs[j] for j in range(p.n_dof)])
-                     + (p.q_home if k == 0 else 0.0) for k in range(3))
+
+class TorquePeaks:
+    """``1 - sign * tau_j(t_m) / bound_j >= 0`` at the ``K`` highest local maxima ``t_m`` of each
+    constrained joint's ``+tau`` and ``-tau`` on the fine grid (see the module docstring).
+
+    The torque is evaluated on the whole fine grid at each call (a real regressor call); the
+    Jacobian rows only at the peak samples (complex step in the states).  Unlike a fixed set of
+    sample rows, the rows follow the peaks as they move, so one SLSQP run meets the bound on the
+    whole fine grid.
+    """
+
+    def __init__(self, problem, torque, n_peaks: int | None = None):
+        self.problem, self.torque = problem, torque
+        self.n_peaks = int(n_peaks or 2 * problem.n_harmonics)
+        self.near = 0.5
+        self.joints = torque.joints
+        self.bound = torque.bound[self.joints]
+        self.n_rows = 2 * self.joints.size * self.n_peaks
+        self.eps = 0.01
+        self._key = None
 
     def fine_relative(self, z, *, sign_eps: float) -> np.ndarray:
-        """``tau / bound`` (signed) on the whole fine grid, (M_fine, n); 0 on free joints."""
+        """``tau / bound`` (signed) on the fine grid for the constrained joints, (M_fine, n_c)."""
         q, dq, ddq = self.problem.states(z, fine=True)
-        tau = self.torque.torque(q, dq, ddq, sign_eps=sign_eps)
-        return np.where(np.isfinite(self.torque.bound), tau / np.where(np.isfinite(self.torque.bound),
-                                                                         self.torque.bound, 1.0), 0.0)
+        return self.torque.torque(q, dq, ddq, sign_eps=sign_eps)[:, self.joints] / self.bound
 
     def max_violation(self, z, *, sign_eps: float) -> float:
         return float(np.abs(self.fine_relative(z, sign_eps=sign_eps)).max()) - 1.0
 
-    def add_near(self, z, delta: float, *, sign_eps: float) -> int:
-        """Add the samples of local peaks of ``|tau|/bound`` above ``1 - delta`` (and neighbours)."""
-        r = np.abs(self.fine_relative(z, sign_eps=sign_eps))[:, self.torque.joints]
-        peak = (r >= np.roll(r, 1, axis=0)) & (r >= np.roll(r, -1, axis=0)) & (r > 1.0 - delta)
-        idx = np.flatnonzero(peak.any(axis=1))
-        new = np.unique(np.concatenate([(idx + off) % self.mf for off in (-2, -1, 0, 1, 2)] + [self.samples]))
-        added = new.size - self.samples.size
-        self.samples = new
-        self._key = None
-        return int(added)
-
     def _eval(self, v):
         p = self.problem
-        key = (v[:p.n_z].tobytes(), self.eps)
+        z = v[:p.n_z]
+        key = (z.tobytes(), self.eps)
         if key == self._key:
             return self._g, self._J
-        idx = self.samples
-        q, dq, ddq = self._states(v[:p.n_z], idx)
-        tau, D = self.torque.linearize(q, dq, ddq, sign_eps=self.eps)   # (m, n), (3n, m, n)
-        jn = self.torque.joints
-        bound = self.torque.bound[jn]
-        g = np.concatenate([(1.0 - tau[:, jn] / bound).reshape(-1), (1.0 + tau[:, jn] / bound).reshape(-1)])
+        r = self.fine_relative(z, sign_eps=self.eps)                    # (Mf, n_c)
+        sig = np.concatenate([r, -r], axis=1).T                          # (2 n_c, Mf): +tau, -tau
+        left, right = np.roll(sig, 1, axis=1), np.roll(sig, -1, axis=1)
+        score = np.where((sig >= left) & (sig > right), sig, -np.inf)
+        k = min(self.n_peaks, sig.shape[1])
+        top = np.argpartition(-score, k - 1, axis=1)[:, :k]             # (2 n_c, K)
+        rows = np.arange(sig.shape[0])[:, None]
+        valid = np.isfinite(score[rows, top])
+        low = np.where(valid, score[rows, top], np.inf).argmin(axis=1)
+        top = np.where(valid, top, top[np.arange(sig.shape[0]), low][:, None])
+        g = 1.0 - sig[rows, top].reshape(-1)
+        # Jacobian at the distinct samples of the peaks within reach of the bound; the rows of the
+        # peaks below half the bound are left 0 (inactive; a rising one is near the bound, with its
+        # row, an iterate later)
+        near = (sig[rows, top] > self.near).reshape(-1)
+        idx, inv = np.unique(np.where(near, top.reshape(-1), -1), return_inverse=True)
+        has_far = idx.size and idx[0] < 0
+        idx = idx[1:] if has_far else idx
+        inv = inv - 1 if has_far else inv
+        q, dq, ddq = (s[idx] for s in p.states(z, fine=True))
+        _, D = self.torque.linearize(q, dq, ddq, sign_eps=self.eps)      # (3n, u, n)
         n = p.n_dof
-        dtau = np.zeros((idx.size, jn.size, v.size))                          # d tau_i(t_m) / dz
+        dtau = np.zeros((idx.size, self.joints.size, v.size))            # d tau_c(t_u) / dz / bound_c
         for j in range(n):
             sl = slice(j * p.nz_joint, (j + 1) * p.nz_joint)
-            for k in range(3):
-                # D[k*n+j] (m, n): d tau_i / d s_kj ; rows P_fine[j][k][idx] (m, nz)
-                dtau[:, :, sl] += D[k * n + j][:, jn, None] * p.P_fine[j][k][idx][:, None, :]
-        dtau /= bound[None, :, None]
-        J = np.concatenate([-dtau.reshape(-1, v.size), dtau.reshape(-1, v.size)])
+            for kk in range(3):
+                dtau[:, :, sl] += D[kk * n + j][:, self.joints, None] * p.P_fine[j][kk][idx][:, None, :]
+        dtau /= self.bound[None, :, None]
+        n_c = self.joints.size
+        which = np.repeat(np.arange(2 * n_c), k)                         # signal of each row
+        sign = np.where(which < n_c, 1.0, -1.0)
+        J = np.zeros((g.size, v.size))
+        J[near] = -sign[near, None] * dtau[inv[near], (which % n_c)[near]]
         self._key, self._g, self._J = key, g, J
         return g, J
 

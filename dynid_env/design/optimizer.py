@@ -13,8 +13,8 @@ dW/dz, see :mod:`dynid_env.design.problem`).  The kinematic limits are linear in
 z; rather than hand SLSQP one row per sample and limit (24 000 rows for the
 paper's setup), each limited signal contributes one constraint per local
 maximum, following its peak as it moves (:mod:`dynid_env.design.limit_rows`).
-Torque limits are rows at fine-grid samples near their bound, added after each
-solve where the fine grid shows a new peak.  The end point is scaled into the
+Torque limits likewise: one constraint per local peak of each joint's torque on
+the fine grid.  The end point is scaled into the
 limits at every instant (:meth:`DesignProblem.certified_scale`) and into the
 torque bound on the fine grid (:func:`dynid_env.design.starts.feasible_scale`).
 
@@ -45,8 +45,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from dynid_env.design.evaluator import Evaluator
-from dynid_env.design.limit_rows import PeakConstraints, TorqueRows
-from dynid_env.design.problem import DesignProblem
+from dynid_env.design.limit_rows import PeakConstraints, SampleRows, TorquePeaks
+from dynid_env.design.problem import DesignProblem, joint_names
 from dynid_env.design.random_trajectory import random_excitation
 from dynid_env.design.results import (TABLE1_CRITERIA, DesignProgress, DesignResult, DesignStart,
                                       evaluate_all_criteria, resolve_criterion)
@@ -59,7 +59,7 @@ from dynid_env.trajectory.limits import TrajectoryLimits
 
 __all__ = ["design_trajectory", "random_excitation", "DesignResult", "DesignStart", "DesignProgress",
            "resolve_criterion", "evaluate_all_criteria", "TABLE1_CRITERIA", "DEFAULT_SIGN_EPS",
-           "DEFAULT_TORQUE_FRACTION"]
+           "DEFAULT_TORQUE_FRACTION", "build_problem", "resolve_limit_rows"]
 
 DEFAULT_SIGN_EPS = (0.01, 0.003)
 _log = logging.getLogger(__name__)
@@ -71,7 +71,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
                       start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
                       shortlist_iterations: int = 20, finalists: int = 1, progress=None,
-                      progress_interval: float | None = None, host=None, initial=None,
+                      progress_interval: float | None = None, limit_rows: str = "auto", host=None, initial=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint and torque limits.
 
@@ -125,6 +125,10 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         Called with a :class:`DesignStart` after each start (the CLI draws its progress bar
         with it) and, if ``progress_interval`` is set, with a :class:`DesignProgress` at most
         every ``progress_interval`` seconds inside a start that runs longer than that.
+    limit_rows : "auto", "peaks" or "samples"
+        How the kinematic limits reach SLSQP: one constraint per local peak of each signal, or
+        an active set of fine-grid sample rows (see :func:`resolve_limit_rows`; "auto": samples
+        for at most 24 free variables, peaks otherwise).
     initial : FourierTrajectory or None
         Start the first run from this trajectory instead of a random point.
 
@@ -158,6 +162,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     sigma_for = problem.Sigma if crit.needs_sigma else None
     form = crit.formulation(Sigma=sigma_for)
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
+    resolve_limit_rows(limit_rows, problem)
     check_identifiable(problem, np.random.default_rng([int(seed), 10_000]), start_scale)
     results = []
     for i in range(int(starts)):
@@ -172,9 +177,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                                     keep=shortlist)
             z0, nit_short = _shortlist(problem, crit, cands, eps=sign_eps[0], stride=search_stride,
                                        iterations=shortlist_iterations, finalists=finalists, maxiter=maxiter,
-                                       ftol=ftol, tick=tick)
+                                       ftol=ftol, tick=tick, limit_rows=limit_rows)
         run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
-                        search_stride=search_stride, tick=tick, nit0=nit_short)
+                        search_stride=search_stride, tick=tick, nit0=nit_short, limit_rows=limit_rows)
         run["nit"] += nit_short
         res = _finish(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
         res.wall_time = time.perf_counter() - t0
@@ -191,6 +196,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                 "torque_fraction": None if problem.torque is None else problem.torque.fraction,
                 "seed": int(seed), "starts": int(starts),
                 "sign_eps": list(sign_eps), "maxiter": maxiter, "ftol": ftol,
+                "limit_rows": resolve_limit_rows(limit_rows, problem),
                 "param_names": list(getattr(model, "param_names", [])),
                 "sigma": None if problem.Sigma is None else _sigma_summary(problem)}
     return DesignResult(criterion=crit, starts=results, settings=settings,
@@ -207,7 +213,7 @@ def build_problem(model, limits, *, n_harmonics=5, period=20.0, rate=100.0, Sigm
     problem = DesignProblem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma,
                             q_home=q_home, torque=torque)
     if torque is not None:
-        torque.check_home(problem.q_home, getattr(model, "joint_names", None))
+        torque.check_home(problem.q_home, joint_names(model))
     return problem
 
 
@@ -229,7 +235,7 @@ def _ticker(progress, interval, index, starts, t0):
 
 
 def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterations: int, finalists: int = 1,
-               maxiter: int = 300, ftol: float = 1e-10, tick=None):
+               maxiter: int = 300, ftol: float = 1e-10, tick=None, limit_rows: str = "auto"):
     """Run ``iterations`` SLSQP steps from each candidate on the search grid and return the best end point.
 
     Ranked by the formulation's merit at the end point (objective + 0.1 * violations).
@@ -250,8 +256,10 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
 
     scored, nit = [], 0
     for k, z0 in enumerate(candidates):
+        # without the torque rows: the end point is scaled into the torque limits before it is ranked
         run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=iterations, ftol=1e-8,
-                        search_stride=stride, max_rounds=1, final_full_grid=False, tick=tick, nit0=nit)
+                        search_stride=stride, max_rounds=1, final_full_grid=False, tick=tick, nit0=nit, torque=False,
+                        limit_rows=limit_rows)
         nit += run["nit"]
         scored.append((merit(run["v"]), k, run["v"][:problem.n_z]))
     scored.sort(key=lambda m: (m[0], m[1]))
@@ -260,7 +268,7 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
     final = []
     for m, k, z0 in scored[:finalists]:
         run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=maxiter, ftol=ftol,
-                        search_stride=stride, final_full_grid=False, tick=tick, nit0=nit)
+                        search_stride=stride, final_full_grid=False, tick=tick, nit0=nit, limit_rows=limit_rows)
         nit += run["nit"]
         final.append((merit(run["v"]), k, run["v"][:problem.n_z]))
     final.sort(key=lambda m: (m[0], m[1]))
@@ -268,9 +276,11 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
 
 
 def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, search_stride: int = 1,
-              max_rounds: int = 4, final_full_grid: bool = True, tick=None, nit0: int = 0):
-    """Continuation over ``sign_eps`` (all but the last stage on a ``search_stride`` grid view),
-    each stage SLSQP under the peak constraints, re-run while torque rows are added (see module docstring)."""
+              max_rounds: int = 8, final_full_grid: bool = True, tick=None, nit0: int = 0, torque: bool = True,
+              limit_rows: str = "auto"):
+    """Continuation over ``sign_eps`` (all but the last stage on a ``search_stride`` grid view), each
+    stage SLSQP under the limit constraints: one run with peak constraints, an active-set loop of
+    runs with sample rows (see the module docstring and :mod:`dynid_env.design.limit_rows`)."""
     stages = [(eps, search_stride) for eps in sign_eps[:-1]] + [(sign_eps[-1], 1 if final_full_grid else search_stride)]
     if not final_full_grid:
         stages = stages[:1]
@@ -282,14 +292,21 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     v = np.concatenate([z0, aux0])
     n_con = int(np.size(form.constraints(W0, aux0)))
     ev = Evaluator(problem, form, n_aux, needs_D=n_con > 0)
-    peaks = PeakConstraints(problem)
+    samples = resolve_limit_rows(limit_rows, problem) == "samples"
+    if samples:
+        rows = SampleRows(problem)
+        rows.add_near(z0, 0.2)
+    else:
+        rows = PeakConstraints(problem)
+        max_rounds = 1
     trows = None
-    if problem.torque is not None and problem.torque.joints.size:
-        trows = TorqueRows(problem, problem.torque)
-        trows.add_near(z0, 0.2, sign_eps=stages[0][0])
+    if torque and problem.torque is not None and problem.torque.joints.size:
+        trows = TorquePeaks(problem, problem.torque)
     bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
     nit, status, success = 0, "not run", False
     for n_stage, (eps, stride) in enumerate(stages):
+        if samples and n_stage:
+            rows.prune(v[:problem.n_z])
         grid = grid_view(problem, stride)
         form = formulation(crit, grid)
         ev.set_grid(grid, form, eps)
@@ -299,8 +316,12 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             # re-seat the auxiliary variables on the new grid/smoothing (keeps the start feasible)
             v[problem.n_z:] = form.initial_aux(ev._at(v))
         for _ in range(max_rounds):
-            cons = [{"type": "ineq", "fun": peaks.fun, "jac": peaks.jac}]
-            if trows is not None and trows.samples.size:
+            if samples:
+                A = rows.matrix(n_aux)
+                cons = [{"type": "ineq", "fun": (lambda u, A=A: 1.0 - A @ u), "jac": (lambda u, A=A: -A)}]
+            else:
+                cons = [{"type": "ineq", "fun": rows.fun, "jac": rows.jac}]
+            if trows is not None:
                 cons.append({"type": "ineq", "fun": trows.fun, "jac": trows.jac})
             if n_con:
                 cons.append({"type": "ineq", "fun": ev.constraints, "jac": ev.constraints_jac})
@@ -319,25 +340,54 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             moved = not np.array_equal(res.x, v)
             v = np.asarray(res.x, dtype=float)
             z = v[:problem.n_z]
-            viol = peaks.max_violation(z)
+            viol = rows.max_violation(z)
             viol_t = trows.max_violation(z, sign_eps=eps) if trows is not None else -1.0
             _log.debug("eps=%g stride=%d rows=%d+%d nit=%d f=%.6g viol=%.2e torque %.2e %s", eps, stride,
-                       peaks.n_rows, trows.n_rows if trows is not None else 0, res.nit, res.fun, viol, viol_t,
+                       rows.n_rows, trows.n_rows if trows is not None else 0, res.nit, res.fun, viol, viol_t,
                        res.message)
-            if max(viol, viol_t) <= 1e-8:
+            if not samples:
+                if max(viol, viol_t) > 1e-8:
+                    # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint), stopped
+                    # early, or ended within its tolerance of a bound: scale the trajectory back inside
+                    _repair_limits(problem, v, n_aux, form, ev)
                 break
-            added = trows.add_near(z, 0.02, sign_eps=eps) if trows is not None else 0
-            if not moved or not res.success or added == 0:
-                # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint) or ended
-                # within its tolerance of a bound: scale the trajectory back inside
+            if viol <= 1e-10 and viol_t <= 1e-8:
+                break
+            failed = not res.success and res.status != 9  # 9: iteration limit, worth another round
+            if not moved or (max(viol, viol_t) > 0.05 and not res.success) or viol <= 1e-10:
+                # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint) and left the
+                # limits far behind, or is stuck: pull the trajectory back inside by scaling it; rows are
+                # added only where the pulled-back trajectory touches its bounds (a far-out point would
+                # bloat the active set)
                 _repair_limits(problem, v, n_aux, form, ev)
-                break
-        if trows is not None:
-            trows.add_near(v[:problem.n_z], 0.05, sign_eps=eps)
+                if failed or not moved or viol <= 1e-10:
+                    break
+            rows.add_near(v[:problem.n_z], 0.02)
+        if samples:
+            rows.add_near(v[:problem.n_z], 0.05)
     # within the limits at every instant, not only on the fine grid (a margin of 1e-7 to 1e-5)
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
-            "active_rows": int(peaks.n_rows + (trows.n_rows if trows is not None else 0))}
+            "active_rows": int(rows.n_rows + (trows.n_rows if trows is not None else 0))}
+
+
+#: problems with at most this many free variables use sample rows for the kinematic limits by default
+SAMPLE_ROWS_MAX_VARIABLES = 24
+
+
+def resolve_limit_rows(limit_rows: str, problem: DesignProblem) -> str:
+    """``"peaks"`` or ``"samples"`` for ``limit_rows`` in {"auto", "peaks", "samples"}.
+
+    "auto": sample rows for small problems (``n_z <= 24``: SLSQP's QP is cheap and the active-set
+    rounds land better optima of the multi-modal cond-type criteria -- the paper's F4 median
+    cond 3.59 against 3.78 with peaks), peak constraints otherwise (a 7-joint design: 210 rows
+    instead of thousands, one SLSQP run per stage).
+    """
+    if limit_rows == "auto":
+        return "samples" if problem.n_z <= SAMPLE_ROWS_MAX_VARIABLES else "peaks"
+    if limit_rows not in ("peaks", "samples"):
+        raise InputError(f"expected limit_rows 'auto', 'peaks' or 'samples', got {limit_rows!r}")
+    return limit_rows
 
 
 def _repair_limits(problem: DesignProblem, v, n_aux: int, form, ev, *, certified: bool = False) -> None:

@@ -29,7 +29,15 @@ from dynid_env.trajectory.fourier import (FourierTrajectory, TrajectoryLimits, b
                                           rest_coefficients, time_grid)
 from dynid_env.trajectory.limits import home_posture
 
-__all__ = ["DesignProblem"]
+__all__ = ["DesignProblem", "joint_names"]
+
+
+def joint_names(model):
+    """The joint names of a robot model or of the robot under a base-parameter model (or None)."""
+    names = getattr(model, "joint_names", None)
+    if names is None:
+        names = getattr(getattr(model, "model", None), "joint_names", None)
+    return list(names) if names is not None else None
 
 _KINDS = ("position", "velocity", "acceleration")
 
@@ -64,7 +72,7 @@ class DesignProblem:
         if limits.n_dof != self.n_dof:
             raise ShapeError(f"expected limits for {self.n_dof} joints, got {limits.n_dof}")
         self.limits = limits
-        self.q_home = home_posture(limits, q_home, joint_names=getattr(model, "joint_names", None))
+        self.q_home = home_posture(limits, q_home, joint_names=joint_names(model))
         self.t = time_grid(self.period, self.rate)
         self.t_fine = time_grid(self.period, self.rate, oversample=fine_factor)
         self.n_samples = self.t.shape[0]

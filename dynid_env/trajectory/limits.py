@@ -166,8 +166,10 @@ def home_posture(limits, home="mid", *, joint_names=None) -> np.ndarray:
     n = lower.shape[0]
     if isinstance(home, str):
         if home == "mid":
-            q = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper),
-                         np.where(np.isfinite(lower), lower + math.pi, np.where(np.isfinite(upper), upper - math.pi, 0.0)))
+            lo_ok, hi_ok = np.isfinite(lower), np.isfinite(upper)
+            lo, hi = np.where(lo_ok, lower, 0.0), np.where(hi_ok, upper, 0.0)
+            q = np.where(lo_ok & hi_ok, 0.5 * (lo + hi),
+                         np.where(lo_ok, lo + math.pi, np.where(hi_ok, hi - math.pi, 0.0)))
         elif home == "zero":
             q = np.zeros(n)
         else:
