@@ -1,11 +1,14 @@
-"""Speed of the excitation design on the paper's setup (planar2 p_b model, N=5, T=20 s, 100 Hz, M=2000).
+"""Speed of the excitation design: the paper's planar2 F4 and a 7-joint D-optimal design, in one run.
 
-Prints the median wall time (and CPU time) of one F4 start (cond s.t. F2 <= -75) and one F1
-start (cond), the optimum reached, and criterion evaluations per second on W of shape (4000, 9).
+* planar2 (paper p_b model, N=5, T=20 s, 100 Hz, M=2000): the median wall time (and CPU time)
+  of one F4 start (cond s.t. F2 <= -75) over seeds 0..starts-1, the optimum reached;
+* kuka_iiwa (57 numerical base parameters, N=5, T=10 s, 20 Hz, the URDF's position, velocity
+  and effort limits, |ddq| <= 5 rad/s^2, torques within 0.8 of the effort limits): the same for
+  one F2 (``dopt``) start, with the median and best F2 over the starts.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--kuka]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all]
 
-``--kuka`` also times one F2 design for the 7-joint KUKA iiwa (numerical base parameters).
+``--all`` adds one F1 start per seed and criterion evaluations per second on W (4000 x 9).
 Wall times depend on the load of the machine; the CPU time of this process is printed beside them.
 """
 
@@ -29,18 +32,20 @@ from dynid_env.trajectory.fourier import TrajectoryLimits  # noqa: E402
 SIGMA = [5.0832, 0.0499]
 
 
-def time_starts(model, criterion, options, starts, limits):
+def time_starts(model, criterion, options, starts, limits, **kwargs):
+    kwargs.setdefault("Sigma", SIGMA)
     walls, cpus, conds, f2s, its = [], [], [], [], []
     for i in range(starts):
         w0, c0 = time.perf_counter(), time.process_time()
-        res = design_trajectory(model, criterion, options=options, limits=limits, Sigma=SIGMA, starts=1, seed=i)
+        res = design_trajectory(model, criterion, options=options, limits=limits, starts=1, seed=i, **kwargs)
         walls.append(time.perf_counter() - w0)
         cpus.append(time.process_time() - c0)
         conds.append(res.best.criteria["cond"])
         f2s.append(res.best.criteria["dopt"])
         its.append(res.best.iterations)
     return {"wall": float(np.median(walls)), "cpu": float(np.median(cpus)), "cond": float(np.median(conds)),
-            "dopt": float(np.median(f2s)), "max_dopt": float(np.max(f2s)), "iterations": float(np.median(its))}
+            "dopt": float(np.median(f2s)), "max_dopt": float(np.max(f2s)), "min_dopt": float(np.min(f2s)),
+            "iterations": float(np.median(its))}
 
 
 def evaluations_per_second(model, limits, seconds=1.0):
@@ -68,33 +73,33 @@ def evaluations_per_second(model, limits, seconds=1.0):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--starts", type=int, default=8, help="starts timed per criterion [8]")
-    ap.add_argument("--kuka", action="store_true", help="also time one F2 design for kuka_iiwa")
+    ap.add_argument("--starts", type=int, default=8, help="seeded starts timed per setting [8]")
+    ap.add_argument("--all", action="store_true", help="also F1 starts and criterion evaluation rates")
     args = ap.parse_args(argv)
     model = Planar2PaperModel()
     limits = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
-    print(f"paper setup, {args.starts} seeded starts each, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
+    print(f"{args.starts} seeded starts each, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
           f"load average {os.getloadavg()[0]:.1f}")
-    for label, crit, opts in (("F4 cond s.t. F2<=-75", "cond_dopt", {"omega2": -75.0}), ("F1 cond", "cond", None)):
+    runs = [("planar2 F4 cond s.t. F2<=-75", "cond_dopt", {"omega2": -75.0})]
+    if args.all:
+        runs.append(("planar2 F1 cond", "cond", None))
+    for label, crit, opts in runs:
         r = time_starts(model, crit, opts, args.starts, limits)
-        print(f"{label:22s} median wall {r['wall']:.2f} s  cpu {r['cpu']:.2f} s  iterations {r['iterations']:.0f}  "
+        print(f"{label:30s} median wall {r['wall']:.2f} s  cpu {r['cpu']:.2f} s  iterations {r['iterations']:.0f}  "
               f"median cond {r['cond']:.4f}  median F2 {r['dopt']:.4f}  worst F2 {r['max_dopt']:.4f}")
-    print("criterion evaluations per second on W (4000 x 9):")
-    for name, rate in evaluations_per_second(model, limits).items():
-        print(f"  {name:16s} {rate:10.0f} /s")
-    if args.kuka:
-        from dynid_env.model.base_parameters import compute_base_parameters
-        from dynid_env.model.robots import load_robot
+    from dynid_env.model.base_parameters import compute_base_parameters
+    from dynid_env.model.robots import load_robot
 
-        robot = load_robot("kuka_iiwa")
-        base = compute_base_parameters(robot, seed=0)
-        lim = TrajectoryLimits(robot.limits.lower, robot.limits.upper, robot.limits.velocity, np.full(7, 5.0))
-        w0 = time.perf_counter()
-        res = design_trajectory(base, "dopt", limits=lim, n_harmonics=5, period=10.0, rate=20.0, starts=1, seed=0)
-        s = res.best
-        print(f"kuka_iiwa F2 design ({base.n_params} base parameters, N=5, T=10 s, 20 Hz, |ddq|<=5): "
-              f"{time.perf_counter() - w0:.1f} s, F2 {s.criteria['dopt']:.2f}, cond {s.criteria['cond']:.1f}, "
-              f"grid violation {s.grid['max_violation']:.1e}, feasible {s.feasible}")
+    robot = load_robot("kuka_iiwa")
+    base = compute_base_parameters(robot, seed=0)
+    lim = robot.limits.replaced(acceleration=5.0)
+    r = time_starts(base, "dopt", None, args.starts, lim, Sigma=None, n_harmonics=5, period=10.0, rate=20.0)
+    print(f"{'kuka_iiwa F2 (57 base params)':30s} median wall {r['wall']:.2f} s  cpu {r['cpu']:.2f} s  iterations "
+          f"{r['iterations']:.0f}  median F2 {r['dopt']:.2f}  best F2 {r['min_dopt']:.2f}  median cond {r['cond']:.1f}")
+    if args.all:
+        print("criterion evaluations per second on W (4000 x 9):")
+        for name, rate in evaluations_per_second(model, limits).items():
+            print(f"  {name:16s} {rate:10.0f} /s")
     return 0
 
 

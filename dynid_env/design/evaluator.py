@@ -25,6 +25,8 @@ class Evaluator:
         self._key = None
         self.n_eval = 0
         self._needs_D = bool(needs_D)
+        #: factor on the objective SLSQP sees (1; values reported are unscaled)
+        self.scale = 1.0
 
     def set_grid(self, problem: DesignProblem, form, eps: float) -> None:
         self.problem, self.form, self.eps, self._key = problem, form, eps, None
@@ -49,7 +51,7 @@ class Evaluator:
     def objective(self, v) -> float:
         f = self.form.objective(self._at(v), v[self.problem.n_z:])
         # rank-deficient W: a large finite value keeps SLSQP's line search working
-        return float(f) if math.isfinite(f) else 1e20
+        return float(f) * self.scale if math.isfinite(f) else 1e20
 
     def objective_grad(self, v) -> np.ndarray:
         # the state derivatives D only if the constraints need them anyway (or are already there)
@@ -59,7 +61,7 @@ class Evaluator:
             return np.zeros_like(v)
         gw = self.form.objective_gradient(W, aux)
         if gw is None:
-            return self._fd_gradient(v, lambda u: self.form.objective(self._at(u), u[self.problem.n_z:]))
+            return self.scale * self._fd_gradient(v, lambda u: self.form.objective(self._at(u), u[self.problem.n_z:]))
         gW, ga = gw
         if not np.any(gW):
             gz = np.zeros(self.problem.n_z)  # epigraph objectives depend on aux only
@@ -67,7 +69,7 @@ class Evaluator:
             gz = self.problem.pullback(gW, self.D)
         else:
             gz = self.problem.gradient(gW, v[:self.problem.n_z], sign_eps=self.eps)
-        return np.concatenate([gz, np.asarray(ga, dtype=float)])
+        return np.concatenate([gz, np.asarray(ga, dtype=float)]) * self.scale
 
     def constraints(self, v):
         W = self._at(v)

@@ -315,13 +315,17 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
         if n_aux:
             # re-seat the auxiliary variables on the new grid/smoothing (keeps the start feasible)
             v[problem.n_z:] = form.initial_aux(ev._at(v))
-        for _ in range(max_rounds):
+        # torque rows on demand: only once the torques come within reach of their bound
+        use_t = trows is not None and trows.max_violation(v[:problem.n_z], sign_eps=eps) > TORQUE_ON_DEMAND - 1.0
+        rounds = max_rounds
+        while rounds > 0:
+            rounds -= 1
             if samples:
                 A = rows.matrix(n_aux)
                 cons = [{"type": "ineq", "fun": (lambda u, A=A: 1.0 - A @ u), "jac": (lambda u, A=A: -A)}]
             else:
                 cons = [{"type": "ineq", "fun": rows.fun, "jac": rows.jac}]
-            if trows is not None:
+            if use_t:
                 cons.append({"type": "ineq", "fun": trows.fun, "jac": trows.jac})
             if n_con:
                 cons.append({"type": "ineq", "fun": ev.constraints, "jac": ev.constraints_jac})
@@ -343,8 +347,11 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             viol = rows.max_violation(z)
             viol_t = trows.max_violation(z, sign_eps=eps) if trows is not None else -1.0
             _log.debug("eps=%g stride=%d rows=%d+%d nit=%d f=%.6g viol=%.2e torque %.2e %s", eps, stride,
-                       rows.n_rows, trows.n_rows if trows is not None else 0, res.nit, res.fun, viol, viol_t,
+                       rows.n_rows, trows.n_rows if use_t else 0, res.nit, res.fun / ev.scale, viol, viol_t,
                        res.message)
+            if viol_t > 1e-8 and not use_t:
+                use_t, rounds = True, max(rounds, 1)  # the torques reached their bound: again, with their rows
+                continue
             if not samples:
                 if max(viol, viol_t) > 1e-8:
                     # SLSQP relaxed an infeasible QP (e.g. an unattainable criterion constraint), stopped
@@ -370,6 +377,9 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
             "active_rows": int(rows.n_rows + (trows.n_rows if trows is not None else 0))}
 
+
+#: torque rows join a stage once the largest torque exceeds this share of its bound
+TORQUE_ON_DEMAND = 0.6
 
 #: problems with at most this many free variables use sample rows for the kinematic limits by default
 SAMPLE_ROWS_MAX_VARIABLES = 24
