@@ -19,6 +19,10 @@ examples:
   dynid design --criterion cond_dopt --option omega2=-70
   dynid design --criterion goal_attainment --option goal_cond=5 --option goal_dopt=-70
   dynid design -r kuka_iiwa --criterion dopt --period 10 --rate 20 --acceleration-limit 5 --starts 1
+  dynid design -r franka_panda -c dopt -T 10 --rate 20 --acceleration-limit 5 --home mid --torque-fraction 0.8
+  dynid design -r franka_panda --random 0.8 -T 10 --rate 20 --acceleration-limit 5 --upper=,,,-0.2,,,
+  dynid design -r franka_panda -c dopt --position-limit=2:2.5,1.5,2,-3:-0.2,2,0:3.5,2 --home=0,0,0,-1.6,0,1.7,0
+  (values starting with '-' need the --option=VALUE form)
   dynid design --criterion dopt --noise-var 0.5,0.05   # torque-noise variances (N^2 m^2) per joint
 
 criteria (lower is better; `dynid plugins` lists installed ones):
@@ -31,13 +35,18 @@ Table 1 criteria and F2, limit margins on the grid and the 10x grid, iterations,
 """
 
 
+#: seconds between the progress lines inside a long start
+PROGRESS_INTERVAL = 3.0
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "design",
         help="optimise a Fourier excitation trajectory for a design criterion",
-        description="Optimise the Fourier coefficients of a periodic excitation trajectory (q = dq = ddq = 0 at "
-                    "t0) so that a criterion of the observation matrix W is minimal, under joint position, "
-                    "velocity and acceleration limits, from several seeded random feasible starts.",
+        description="Optimise the Fourier coefficients of a periodic excitation trajectory (centred on a home "
+                    "posture, at rest there at t0 and T) so that a criterion of the observation matrix W is "
+                    "minimal, under joint position, velocity, acceleration and torque limits, from several "
+                    "seeded random feasible starts.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -55,8 +64,20 @@ def register(sub) -> None:
                    help=f"period T in s (omega_f = 2 pi/T) [{paper_setup.PERIOD:g}]")
     p.add_argument("--rate", type=float, default=paper_setup.RATE,
                    help=f"sampling rate of W in Hz, M = T*rate [{paper_setup.RATE:g}]")
-    p.add_argument("--position-limit", metavar="RAD", help="symmetric |q| bound, one value or one per joint "
-                   f"(comma separated); default: the robot's limits (planar2: {paper_setup.POSITION_LIMIT:g})")
+    p.add_argument("--position-limit", metavar="RAD|LO:HI,...",
+                   help="position limits per joint (comma separated): a symmetric bound RAD (|q| <= RAD) or a "
+                        "range LO:HI; one entry for every joint or one per joint; default: the robot's "
+                        f"lower/upper limits (planar2: {paper_setup.POSITION_LIMIT:g})")
+    p.add_argument("--lower", metavar="LO1,LO2,...",
+                   help="lower position limit per joint (rad), overriding the robot's; an empty entry keeps it "
+                        "(e.g. ',,-1.5')")
+    p.add_argument("--upper", metavar="HI1,HI2,...", help="upper position limit per joint (rad), like --lower")
+    p.add_argument("--home", metavar="Q1,Q2,...|mid|zero", default="mid",
+                   help="home posture the trajectory is centred on and starts and ends at rest at: 'mid' = the "
+                        "middle of each joint's range, 'zero', or one position per joint (rad) [mid]")
+    p.add_argument("--torque-fraction", metavar="F", default=None,
+                   help="keep the nominal model's torques (friction included) within F (0-1] of each joint's "
+                        "effort limit; 'none' = no torque limit [0.8; planar2: none, as in the paper]")
     p.add_argument("--velocity-limit", metavar="RAD/S",
                    help=f"|dq| bound(s) [robot's; planar2: {paper_setup.VELOCITY_LIMIT:g}]")
     p.add_argument("--acceleration-limit", metavar="RAD/S2",
@@ -92,6 +113,78 @@ def _floats(text, n, what):
     return vals
 
 
+def _optional_floats(text, n, what):
+    """``"-1,,2"`` -> ``[-1, nan, 2]``: one number per joint, an empty entry keeps the robot's value."""
+    import numpy as np
+
+    from dynid_env.errors import InputError
+
+    parts = str(text).split(",")
+    if len(parts) == 1:
+        parts = parts * n
+    if len(parts) != n:
+        raise InputError(f"expected 1 or {n} values for {what}, got {len(parts)}")
+    try:
+        return np.array([float(v) if v.strip() else np.nan for v in parts])
+    except ValueError as exc:
+        raise InputError(f"expected {what} as comma-separated numbers (empty keeps the robot's), got {text!r}") from exc
+
+
+def _position_ranges(text, n):
+    """``--position-limit``: ``"RAD"`` or ``"LO:HI"`` entries -> (lower, upper) arrays, nan = the robot's."""
+    import numpy as np
+
+    from dynid_env.errors import InputError
+
+    lower, upper = np.full(n, np.nan), np.full(n, np.nan)
+    if text is None:
+        return lower, upper
+    parts = str(text).split(",")
+    if len(parts) == 1:
+        parts = parts * n
+    if len(parts) != n:
+        raise InputError(f"expected 1 or {n} entries for --position-limit, got {len(parts)}")
+    for j, part in enumerate(parts):
+        try:
+            if ":" in part:
+                lo, hi = part.split(":", 1)
+                lower[j] = float(lo) if lo.strip() else np.nan
+                upper[j] = float(hi) if hi.strip() else np.nan
+            else:
+                lower[j], upper[j] = -abs(float(part)), abs(float(part))
+        except ValueError as exc:
+            raise InputError(f"expected --position-limit entries RAD or LO:HI, got {part!r} for joint {j + 1}") from exc
+    return lower, upper
+
+
+def _home(text, n):
+    from dynid_env.errors import InputError
+
+    if text in ("mid", "zero"):
+        return text
+    try:
+        vals = [float(v) for v in str(text).split(",")]
+    except ValueError as exc:
+        raise InputError(f"expected --home 'mid', 'zero' or {n} comma-separated positions, got {text!r}") from exc
+    if len(vals) != n:
+        raise InputError(f"expected --home with {n} positions (one per joint), got {len(vals)}")
+    return vals
+
+
+def _torque_fraction(text, paper: bool):
+    from dynid_env.design.torque import DEFAULT_TORQUE_FRACTION
+    from dynid_env.errors import InputError
+
+    if text is None:
+        return None if paper else DEFAULT_TORQUE_FRACTION
+    if str(text).lower() == "none":
+        return None
+    try:
+        return float(text)
+    except ValueError as exc:
+        raise InputError(f"expected --torque-fraction as a number in (0, 1] or 'none', got {text!r}") from exc
+
+
 def parse_options(items) -> dict:
     """``["omega2=-75", "weight_cond=None"]`` -> ``{"omega2": -75.0, "weight_cond": None}``."""
     from dynid_env.errors import InputError
@@ -117,7 +210,7 @@ def build_setting(args):
     import numpy as np
 
     from dynid_env.model.robots import load_robot
-    from dynid_env.trajectory.fourier import TrajectoryLimits
+    from dynid_env.trajectory.limits import TrajectoryLimits, override_limits
 
     name = args.robot or paper_setup.ROBOT
     robot = load_robot(name, tip_link=args.tip_link, limits=limit_overrides(args))
@@ -138,23 +231,26 @@ def build_setting(args):
 
         model = compute_base_parameters(robot, seed=args.seed)
     n = robot.n_dof
-    lim = robot.limits
-    lower, upper = np.array(lim.lower, float), np.array(lim.upper, float)
-    vel, acc = np.array(lim.velocity, float), np.array(lim.acceleration, float)
-    pos = _floats(args.position_limit, n, "--position-limit")
-    if pos is not None:
-        lower, upper = -np.abs(pos), np.abs(pos)
-    vel = np.array(_floats(args.velocity_limit, n, "--velocity-limit") or vel)
-    acc = np.array(_floats(args.acceleration_limit, n, "--acceleration-limit") or acc)
-    if paper_setup.is_paper_robot(name):
-        # the paper's bounds unless overridden
-        if pos is None:
-            lower, upper = -paper_setup.POSITION_LIMIT * np.ones(n), paper_setup.POSITION_LIMIT * np.ones(n)
-        if args.velocity_limit is None:
-            vel = paper_setup.VELOCITY_LIMIT * np.ones(n)
-        if args.acceleration_limit is None:
-            acc = paper_setup.ACCELERATION_LIMIT * np.ones(n)
-    limits = TrajectoryLimits(lower, upper, vel, acc)
+    base = TrajectoryLimits.from_model(robot.limits)
+    paper = paper_setup.is_paper_robot(name)
+    if paper:
+        # the paper's bounds (and no torque limit) unless overridden
+        base = base.replaced(lower=-paper_setup.POSITION_LIMIT, upper=paper_setup.POSITION_LIMIT,
+                             velocity=paper_setup.VELOCITY_LIMIT, acceleration=paper_setup.ACCELERATION_LIMIT)
+        if args.torque_fraction is None:
+            base = base.replaced(effort=np.inf)
+    lower, upper = _position_ranges(args.position_limit, n)
+    for given, option in ((args.lower, "--lower"), (args.upper, "--upper")):
+        if given is not None:
+            vals = _optional_floats(given, n, option)
+            if option == "--lower":
+                lower = np.where(np.isnan(vals), lower, vals)
+            else:
+                upper = np.where(np.isnan(vals), upper, vals)
+    vel, acc = _floats(args.velocity_limit, n, "--velocity-limit"), _floats(args.acceleration_limit, n,
+                                                                          "--acceleration-limit")
+    limits = override_limits(base, lower=lower, upper=upper, velocity=vel, acceleration=acc,
+                             joint_names=robot.joint_names)
     sigma = noise_variances(args, n, robot=name)
     if sigma is None:
         sigma = paper_setup.default_sigma2(name, n)
@@ -164,7 +260,7 @@ def build_setting(args):
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from dynid_env.design.optimizer import design_trajectory
+    from dynid_env.design.optimizer import DesignProgress, design_trajectory
     from dynid_env.model.robots import robot_reference
     from dynid_env.trajectory.plot import plot_trajectory
 
@@ -173,6 +269,8 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, what="-o/--out", folder=True)  # before the optimisation (issue 14 §2)
     robot, model, limits, sigma = build_setting(args)
     name = args.robot or paper_setup.ROBOT
+    home = _home(args.home, robot.n_dof)
+    torque_fraction = _torque_fraction(args.torque_fraction, paper_setup.is_paper_robot(name))
     options = parse_options(args.option)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -181,7 +279,8 @@ def run(args: argparse.Namespace) -> int:
         from dynid_env.design.optimizer import random_excitation
 
         traj, criteria = random_excitation(model, limits=limits, n_harmonics=args.harmonics, period=args.period,
-                                           rate=args.rate, fill=args.random, seed=args.seed)
+                                           rate=args.rate, fill=args.random, seed=args.seed, q_home=home,
+                                           torque_fraction=torque_fraction)
         meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
                 "criterion": None, "random_fill": args.random, "seed": args.seed}
         traj.save_json(out / "trajectory.json", limits=limits, criteria=criteria, metadata=meta)
@@ -197,6 +296,10 @@ def run(args: argparse.Namespace) -> int:
     def progress(i, n, res):
         if args.quiet:
             return
+        if isinstance(res, DesignProgress):
+            print(f"  start {i + 1}/{n}: stage {res.stage + 1}, iteration {res.iteration}, objective "
+                  f"{res.value:.6g}, {res.elapsed:.0f}s", file=sys.stderr, flush=True)
+            return
         bar = "#" * (i + 1) + "." * (n - i - 1)
         print(f"[{bar}] start {i + 1}/{n}: "
               f"value={res.value:.5g} cond={res.criteria['cond']:.4f} F2={res.criteria['dopt']:.4f} "
@@ -205,7 +308,8 @@ def run(args: argparse.Namespace) -> int:
 
     result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
-                               seed=args.seed, maxiter=args.maxiter, progress=progress)
+                               seed=args.seed, maxiter=args.maxiter, q_home=home, torque_fraction=torque_fraction,
+                               progress=progress, progress_interval=PROGRESS_INTERVAL)
     best = result.best
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
             "criterion": result.criterion.name,

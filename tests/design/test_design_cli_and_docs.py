@@ -68,3 +68,30 @@ def test_paper_study_quick(tmp_path):
     assert "| median |" in (tmp_path / "table2.md").read_text()
     assert summary["worst_constraints"]["boundary_residual"] <= 1e-9
     assert summary["medians"]["F4 dopt (every start)"] <= -75.0
+
+
+def test_cli_design_franka_around_its_home_within_its_torques(tmp_path, capsys):
+    """franka_panda's joint 4 range excludes 0: the design is centred on the given home posture."""
+    import numpy as np
+
+    from dynid_env.experiment.safety import check_trajectory
+    from dynid_env.model.robots import load_robot
+    from dynid_env.trajectory.fourier import FourierTrajectory
+
+    out = tmp_path / "fr"
+    home = "0,0.2,0,-1.6,0,1.7,0"
+    rc = main(["design", "-r", "franka_panda", "-c", "dopt", "-N", "3", "-T", "6", "--rate", "10",
+               "--acceleration-limit", "5", "--starts", "1", "--maxiter", "30", f"--home={home}",
+               "--position-limit=2.5,1.5,2.5,-3:-0.2,2.5,0.1:3.5,2.5", "--torque-fraction", "0.5", "-o", str(out)])
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["q_home"] == [float(v) for v in home.split(",")]
+    assert summary["settings"]["limits"]["upper"][3] == -0.2 and summary["settings"]["torque_fraction"] == 0.5
+    start = summary["starts"][summary["best_index"]]
+    assert start["feasible"] and max(start["torque"]["relative"]) <= 0.5 * (1 + 1e-6)
+    traj = FourierTrajectory.load_json(out / "trajectory.json")
+    np.testing.assert_allclose(traj.sample(np.array([0.0]))[0][0], [float(v) for v in home.split(",")], atol=1e-12)
+    robot = load_robot("franka_panda")
+    check_trajectory(traj, robot.limits.replaced(effort=0.5 * robot.limits.effort), model=robot)
+    assert main(["design", "-r", "franka_panda", "--home", "zero", "--rate", "10", "-o", str(out)]) == 2
+    assert "home posture of joint 4 ('panda_joint4') at 0 rad" in capsys.readouterr().err
