@@ -20,6 +20,7 @@ examples:
   dynid design --criterion goal_attainment --option goal_cond=5 --option goal_dopt=-70
   dynid design -r kuka_iiwa --criterion dopt --period 10 --rate 20 --acceleration-limit 5 --starts 1
   dynid design -r franka_panda -c dopt -T 10 --rate 20 --acceleration-limit 5 --home mid --torque-fraction 0.8
+  dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --acceleration-limit 5 --floor 0.1
   dynid design -r franka_panda --random 0.8 -T 10 --rate 20 --acceleration-limit 5 --upper=,,,-0.2,,,
   dynid design -r franka_panda -c dopt --position-limit=2:2.5,1.5,2,-3:-0.2,2,0:3.5,2 --home=0,0,0,-1.6,0,1.7,0
   (values starting with '-' need the --option=VALUE form)
@@ -75,6 +76,9 @@ def register(sub) -> None:
     p.add_argument("--home", metavar="Q1,Q2,...|mid|zero", default="mid",
                    help="home posture the trajectory is centred on and starts and ends at rest at: 'mid' = the "
                         "middle of each joint's range, 'zero', or one position per joint (rad) [mid]")
+    p.add_argument("--floor", metavar="HEIGHT", type=float, default=None,
+                   help="keep every link origin above the horizontal plane z = HEIGHT (m, base frame), e.g. a "
+                        "table or the mounting plate [no floor constraint]")
     p.add_argument("--torque-fraction", metavar="F", default=None,
                    help="keep the nominal model's torques (friction included) within F (0-1] of each joint's "
                         "effort limit; 'none' = no torque limit [0.8; planar2: none, as in the paper]")
@@ -280,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
 
         traj, criteria = random_excitation(model, limits=limits, n_harmonics=args.harmonics, period=args.period,
                                            rate=args.rate, fill=args.random, seed=args.seed, q_home=home,
-                                           torque_fraction=torque_fraction)
+                                           torque_fraction=torque_fraction, floor=args.floor)
         meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
                 "criterion": None, "random_fill": args.random, "seed": args.seed}
         traj.save_json(out / "trajectory.json", limits=limits, criteria=criteria, metadata=meta)
@@ -309,6 +313,7 @@ def run(args: argparse.Namespace) -> int:
     result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, q_home=home, torque_fraction=torque_fraction,
+                               floor=args.floor,
                                progress=progress, progress_interval=PROGRESS_INTERVAL)
     best = result.best
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,

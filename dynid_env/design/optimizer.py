@@ -71,7 +71,8 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
                       start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
                       shortlist_iterations: int = 20, finalists: int = 1, progress=None,
-                      progress_interval: float | None = None, limit_rows: str = "auto", host=None, initial=None,
+                      progress_interval: float | None = None, limit_rows: str = "auto", floor=None, host=None,
+                      initial=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint and torque limits.
 
@@ -125,6 +126,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         Called with a :class:`DesignStart` after each start (the CLI draws its progress bar
         with it) and, if ``progress_interval`` is set, with a :class:`DesignProgress` at most
         every ``progress_interval`` seconds inside a start that runs longer than that.
+    floor : None, float or :class:`~dynid_env.design.workspace.FloorPlane`
+        Keep every link origin above this plane (a float: the height of a horizontal plane in
+        the base frame, m) on the fine grid, with a between-samples allowance.
     limit_rows : "auto", "peaks" or "samples"
         How the kinematic limits reach SLSQP: one constraint per local peak of each signal, or
         an active set of fine-grid sample rows (see :func:`resolve_limit_rows`; "auto": samples
@@ -158,7 +162,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     if progress_interval is not None and not float(progress_interval) > 0:
         raise InputError(f"expected progress_interval > 0 seconds or None, got {progress_interval!r}")
     problem = build_problem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma,
-                            q_home=q_home, torque_fraction=torque_fraction, theta=theta)
+                            q_home=q_home, torque_fraction=torque_fraction, theta=theta, floor=floor)
     sigma_for = problem.Sigma if crit.needs_sigma else None
     form = crit.formulation(Sigma=sigma_for)
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
@@ -204,8 +208,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
 
 
 def build_problem(model, limits, *, n_harmonics=5, period=20.0, rate=100.0, Sigma=None, q_home="mid",
-                  torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None) -> DesignProblem:
-    """The :class:`DesignProblem` of a setting, torque limits included (and checked at ``q_home``)."""
+                  torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None, floor=None) -> DesignProblem:
+    """The :class:`DesignProblem` of a setting, torque limits and a floor plane included (both
+    checked at ``q_home``)."""
     limits = TrajectoryLimits.from_model(limits)
     if limits.n_dof != int(model.n_dof):
         raise InputError(f"expected limits for {model.n_dof} joints, got {limits.n_dof}")
@@ -214,6 +219,11 @@ def build_problem(model, limits, *, n_harmonics=5, period=20.0, rate=100.0, Sigm
                             q_home=q_home, torque=torque)
     if torque is not None:
         torque.check_home(problem.q_home, joint_names(model))
+    if floor is not None:
+        from dynid_env.design.workspace import FloorConstraint, FloorPlane
+
+        plane = floor if isinstance(floor, FloorPlane) else FloorPlane(height=float(floor))
+        problem.workspace = FloorConstraint(problem, plane)
     return problem
 
 
@@ -302,7 +312,11 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     trows = None
     if torque and problem.torque is not None and problem.torque.joints.size:
         trows = TorquePeaks(problem, problem.torque)
-    bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
+    wrows = problem.workspace if torque and problem.workspace is not None and problem.workspace.links.size else None
+    if samples:
+        bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
+    else:
+        bounds = [(-b, b) if np.isfinite(b) else (None, None) for b in problem.z_bounds()] + list(form.aux_bounds())
     nit, status, success = 0, "not run", False
     for n_stage, (eps, stride) in enumerate(stages):
         if samples and n_stage:
@@ -327,6 +341,8 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
                 cons = [{"type": "ineq", "fun": rows.fun, "jac": rows.jac}]
             if use_t:
                 cons.append({"type": "ineq", "fun": trows.fun, "jac": trows.jac})
+            if wrows is not None:
+                cons.append({"type": "ineq", "fun": wrows.fun, "jac": wrows.jac})
             if n_con:
                 cons.append({"type": "ineq", "fun": ev.constraints, "jac": ev.constraints_jac})
             callback = None
@@ -337,7 +353,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
                     count[0] += 1
                     tick(stage, eps, count[0], lambda: ev.objective(xk))
             res = minimize(ev.objective, v, jac=ev.objective_grad, method="SLSQP",
-                           bounds=bounds if n_aux else None, constraints=cons, callback=callback,
+                           bounds=bounds if (n_aux or not samples) else None, constraints=cons, callback=callback,
                            options={"maxiter": maxiter, "ftol": ftol})
             nit += int(res.nit)
             status, success = str(res.message), bool(res.success)
@@ -346,10 +362,13 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             z = v[:problem.n_z]
             viol = rows.max_violation(z)
             viol_t = trows.max_violation(z, sign_eps=eps) if trows is not None else -1.0
+            torque_short = viol_t > 1e-8 and not use_t
+            if wrows is not None:
+                viol_t = max(viol_t, wrows.max_violation(z))
             _log.debug("eps=%g stride=%d rows=%d+%d nit=%d f=%.6g viol=%.2e torque %.2e %s", eps, stride,
                        rows.n_rows, trows.n_rows if use_t else 0, res.nit, res.fun / ev.scale, viol, viol_t,
                        res.message)
-            if viol_t > 1e-8 and not use_t:
+            if torque_short:
                 use_t, rounds = True, max(rounds, 1)  # the torques reached their bound: again, with their rows
                 continue
             if not samples:
@@ -375,7 +394,8 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     # within the limits at every instant, not only on the fine grid (a margin of 1e-7 to 1e-5)
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
-            "active_rows": int(rows.n_rows + (trows.n_rows if trows is not None else 0))}
+            "active_rows": int(rows.n_rows + (trows.n_rows if trows is not None else 0)
+                               + (wrows.n_rows if wrows is not None else 0))}
 
 
 #: torque rows join a stage once the largest torque exceeds this share of its bound
@@ -434,12 +454,19 @@ def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra
         torque = {"fraction": tl.fraction, "peak": tau.tolist(),
                   "relative": [float(t / e) if math.isfinite(e) else None for t, e in zip(tau, effort)]}
         feasible = feasible and bool(np.all(tau[tl.joints] <= tl.bound[tl.joints] * (1 + 1e-6)))
+    workspace = None
+    if problem.workspace is not None:
+        ws = problem.workspace
+        depth = ws.worst(z)
+        workspace = {"floor_height": ws.height, "floor_normal": ws.normal.tolist(),
+                     "clearance": None if not np.isfinite(depth) else -depth}
+        feasible = feasible and not depth > 1e-9
     return DesignStart(index=index, seed=seed, trajectory=traj, z=z, value=value, criteria=values,
                        constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
                        boundary_residual=traj.boundary_residual(q_home=problem.q_home), feasible=bool(feasible),
                        iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
                        status=run["status"], success=run["success"], active_rows=run["active_rows"],
-                       torque=torque)
+                       torque=torque, workspace=workspace)
 def _infeasible_message(crit, form, results) -> str:
     worst = {}
     for r in results:

@@ -100,6 +100,8 @@ class DesignProblem:
         self.stride = 1
         self.weight = 1.0
         self.torque = torque
+        #: workspace constraint (:class:`~dynid_env.design.workspace.FloorConstraint`) or None
+        self.workspace = None
 
     def view(self, stride: int) -> "DesignProblem":
         """The same problem on every ``stride``-th grid sample, rows weighted by ``sqrt(stride)``.
@@ -194,6 +196,28 @@ class DesignProblem:
             if top > 0:
                 worst = max(worst, np.inf if bnd <= 0 else top / bnd)
         return np.inf if worst == 0 else 1.0 / worst
+
+    def z_bounds(self) -> np.ndarray:
+        """``|z_i| <= b_i`` (n_z,) met by every trajectory within the kinematic limits (inf: none).
+
+        A signal within ``|s(t)| <= r`` has ``rms(s) <= r``, so ``z_j^T G z_j <= r**2`` with
+        ``G = P^T P / M_fine`` (the fine-grid Gram matrix of the joint's signal), which bounds each
+        coordinate by ``r sqrt((G^-1)_ii)``; the smallest over the joint's limited signals is taken.
+        The bounds cut nothing feasible; as SLSQP bounds they keep its first quasi-Newton steps
+        (identity Hessian) from leaving the limits by orders of magnitude.
+        """
+        out = np.full(self.n_z, np.inf)
+        mf = self.t_fine.shape[0]
+        rooms = {}
+        for (j, k, _, bnd) in self.limit_signals():
+            rooms[(j, k)] = max(rooms.get((j, k), 0.0), bnd)
+        for (j, k), room in rooms.items():
+            P = self.P_fine[j][k]
+            G = P.T @ P / mf
+            b = room * np.sqrt(np.clip(np.diag(np.linalg.pinv(G)), 0.0, None))
+            sl = slice(j * self.nz_joint, (j + 1) * self.nz_joint)
+            out[sl] = np.minimum(out[sl], b)
+        return out
 
     def limit_signals(self):
         """``(joint, kind, sign, bound)`` of every finite one-sided limit: ``sign * s_kind,j(t) <= bound``

@@ -74,6 +74,9 @@ class DesignStart:
     torque : dict or None
         With torque limits: ``fraction``, ``peak`` (max |tau| per joint on the fine grid, exact
         model, N*m), ``relative`` (peak / effort limit per joint, None where unlimited).
+    workspace : dict or None
+        With a floor plane: its ``floor_height``, ``floor_normal`` and the smallest ``clearance``
+        (m) of a link origin above it on the fine grid.
     """
 
     index: int
@@ -94,6 +97,7 @@ class DesignStart:
     success: bool
     active_rows: int = 0
     torque: dict | None = None
+    workspace: dict | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -104,7 +108,7 @@ class DesignStart:
             "boundary_residual": self.boundary_residual, "feasible": self.feasible,
             "iterations": self.iterations, "evaluations": self.evaluations,
             "wall_time": self.wall_time, "status": self.status, "success": self.success,
-            "active_rows": self.active_rows, "torque": self.torque,
+            "active_rows": self.active_rows, "torque": self.torque, "workspace": self.workspace,
         }
 
 

@@ -82,13 +82,15 @@ def test_cli_design_franka_around_its_home_within_its_torques(tmp_path, capsys):
     home = "0,0.2,0,-1.6,0,1.7,0"
     rc = main(["design", "-r", "franka_panda", "-c", "dopt", "-N", "3", "-T", "6", "--rate", "10",
                "--acceleration-limit", "5", "--starts", "1", "--maxiter", "30", f"--home={home}",
-               "--position-limit=2.5,1.5,2.5,-3:-0.2,2.5,0.1:3.5,2.5", "--torque-fraction", "0.5", "-o", str(out)])
+               "--position-limit=2.5,1.5,2.5,-3:-0.2,2.5,0.1:3.5,2.5", "--torque-fraction", "0.5", "--floor", "-0.5",
+               "-o", str(out)])
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["settings"]["q_home"] == [float(v) for v in home.split(",")]
     assert summary["settings"]["limits"]["upper"][3] == -0.2 and summary["settings"]["torque_fraction"] == 0.5
     start = summary["starts"][summary["best_index"]]
     assert start["feasible"] and max(start["torque"]["relative"]) <= 0.5 * (1 + 1e-6)
+    assert start["workspace"]["floor_height"] == -0.5 and start["workspace"]["clearance"] > 0
     traj = FourierTrajectory.load_json(out / "trajectory.json")
     np.testing.assert_allclose(traj.sample(np.array([0.0]))[0][0], [float(v) for v in home.split(",")], atol=1e-12)
     robot = load_robot("franka_panda")

@@ -120,3 +120,22 @@ def test_home_torque_above_its_bound_is_refused(franka):
     with pytest.raises(InfeasibleError, match=r"torque of joint 2 \('.*'\) resting at the home posture"):
         design_trajectory(base, "dopt", limits=robot.limits.replaced(acceleration=5.0), q_home=[0, 1.5, 0, -1.5,
                           0, 1.8, 0], torque_fraction=0.05, n_harmonics=3, period=6.0, rate=10.0)
+
+
+def test_floor_plane_keeps_every_link_origin_above_it():
+    from dynid_env.design.workspace import link_origins
+
+    robot = load_robot("kuka_iiwa")
+    base = compute_base_parameters(robot, seed=0)
+    kw = dict(limits=robot.limits.replaced(acceleration=5.0), n_harmonics=3, period=6.0, rate=10.0, starts=1,
+              screen=2, shortlist=1, maxiter=150, seed=0)
+    free = design_trajectory(base, "dopt", **kw).best.trajectory
+    dense = np.linspace(0.0, 6.0, 30_001)
+    assert link_origins(robot, free.sample(dense)[0])[..., 2].min() < 0.05  # without it the arm dips low
+    s = design_trajectory(base, "dopt", floor=0.1, **kw).best
+    heights = link_origins(robot, s.trajectory.sample(dense)[0])[..., 2]
+    assert heights.min() >= 0.1 and s.feasible
+    assert 0.0 <= s.workspace["clearance"] < 0.01  # the plane shapes the design
+    with pytest.raises(InfeasibleError, match=r"origin of link 1 \('lbr_iiwa_link_1'\) at the home posture is "
+                                              r"0.3425 m below the floor plane"):
+        design_trajectory(base, "dopt", floor=0.5, **kw)
