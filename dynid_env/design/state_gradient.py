@@ -27,17 +27,20 @@ def state_gradient(model, q, dq, ddq, G, *, sign_eps: float) -> np.ndarray:
     """``h`` of shape (3n, M) (see the module docstring); ``G`` of shape (M*n, N_b) or (M, n, N_b)."""
     m, n = q.shape
     G = np.asarray(G, dtype=float).reshape(m, n, -1)
+    from dynid_env.model.base_parameters import BaseParameterModel
+    from dynid_env.model.robot_model import RobotModel
+
     regressor = model.regressor
-    inner, index = getattr(model, "model", None), getattr(model, "index", None)
-    if callable(getattr(model, "regressor_state_derivatives", None)) or _closed_form(model):
+    if isinstance(model, BaseParameterModel) and isinstance(model.model, RobotModel):
+        Gs = np.zeros((m, n, int(model.model.n_params)))
+        Gs[:, :, np.asarray(model.index)] = G
+        regressor, G = model.model.regressor, Gs
+    elif not isinstance(model, RobotModel):
+        # any other linear model (the paper's closed form, a third party's): its own state derivatives
         from dynid_env.model.regressor_derivatives import regressor_state_derivatives
 
         _, D = regressor_state_derivatives(model, q, dq, ddq, sign_eps=sign_eps)
         return np.einsum("smrc,mrc->sm", D, G, optimize=True)
-    if inner is not None and index is not None and hasattr(inner, "regressor"):
-        Gs = np.zeros((m, n, int(inner.n_params)))
-        Gs[:, :, np.asarray(index)] = G
-        regressor, G = inner.regressor, Gs
     step = 1e-30
     comps = [(k, j) for k in range(3) for j in range(n)]
     per_call = max(1, BATCH_ROWS // max(m, 1))
@@ -54,9 +57,3 @@ def state_gradient(model, q, dq, ddq, G, *, sign_eps: float) -> np.ndarray:
         for c, (k, j) in enumerate(chunk):
             h[k * n + j] = part[c]
     return h
-
-
-def _closed_form(model) -> bool:
-    from dynid_env.model.planar2_paper import Planar2PaperModel
-
-    return type(model) is Planar2PaperModel
