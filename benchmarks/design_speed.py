@@ -3,8 +3,10 @@
 * planar2 (paper p_b model, N=5, T=20 s, 100 Hz, M=2000): the median wall time (and CPU time)
   of one F4 start (cond s.t. F2 <= -75) over seeds 0..starts-1, the optimum reached;
 * kuka_iiwa (57 numerical base parameters, N=5, T=10 s, 20 Hz, the URDF's position, velocity
-  and effort limits, |ddq| <= 5 rad/s^2, torques within 0.8 of the effort limits): the same for
-  one F2 (``dopt``) start, with the median and best F2 over the starts.
+  and effort limits, |ddq| <= 5 rad/s^2): the starts of one F2 (``dopt``) run with ``seed=0``
+  (start i uses default_rng([0, i])), with torques within 0.8 of the effort limits and without
+  torque limits: median wall time per start, CPU per start, median iterations, median and
+  best F2.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all]
 
@@ -93,9 +95,17 @@ def main(argv=None) -> int:
     robot = load_robot("kuka_iiwa")
     base = compute_base_parameters(robot, seed=0)
     lim = robot.limits.replaced(acceleration=5.0)
-    r = time_starts(base, "dopt", None, args.starts, lim, Sigma=None, n_harmonics=5, period=10.0, rate=20.0)
-    print(f"{'kuka_iiwa F2 (57 base params)':30s} median wall {r['wall']:.2f} s  cpu {r['cpu']:.2f} s  iterations "
-          f"{r['iterations']:.0f}  median F2 {r['dopt']:.2f}  best F2 {r['min_dopt']:.2f}  median cond {r['cond']:.1f}")
+    for label, lims in (("kuka_iiwa F2, torque <= 0.8 effort", lim), ("kuka_iiwa F2, no torque limit",
+                                                                       lim.replaced(effort=np.inf))):
+        # the starts of one run (start i uses default_rng([0, i])), as `dynid design --starts 8` runs them
+        c0 = time.process_time()
+        res = design_trajectory(base, "dopt", limits=lims, n_harmonics=5, period=10.0, rate=20.0,
+                                starts=args.starts, seed=0)
+        f2 = res.values("dopt")
+        print(f"{label:34s} median wall {np.median([s.wall_time for s in res.starts]):.2f} s  cpu/start "
+              f"{(time.process_time() - c0) / args.starts:.2f} s  iterations "
+              f"{np.median([s.iterations for s in res.starts]):.0f}  median F2 {np.median(f2):.2f}  "
+              f"best F2 {f2.min():.2f}  all feasible {all(s.feasible for s in res.starts)}")
     if args.all:
         print("criterion evaluations per second on W (4000 x 9):")
         for name, rate in evaluations_per_second(model, limits).items():
