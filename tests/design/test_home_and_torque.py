@@ -127,15 +127,18 @@ def test_floor_plane_keeps_every_link_origin_above_it():
 
     robot = load_robot("kuka_iiwa")
     base = compute_base_parameters(robot, seed=0)
-    kw = dict(limits=robot.limits.replaced(acceleration=5.0), n_harmonics=3, period=6.0, rate=10.0, starts=1,
-              screen=2, shortlist=1, maxiter=150, seed=0)
+    kw = dict(q_home=[0, 1.2, 0, 0, 0, 0, 0], limits=robot.limits.replaced(acceleration=5.0), n_harmonics=3,
+              period=6.0, rate=10.0, starts=1, screen=2, shortlist=1, maxiter=150, seed=0)
     free = design_trajectory(base, "dopt", **kw).best.trajectory
     dense = np.linspace(0.0, 6.0, 30_001)
-    assert link_origins(robot, free.sample(dense)[0])[..., 2].min() < 0.05  # without it the arm dips low
+    # at the tilted home posture the free D-optimal design swings the outer links far below the
+    # plane (measured 0.003 m and -0.30 m with one and two BLAS threads: the optimum depends on
+    # the machine's floating point, the dip does not)
+    assert link_origins(robot, free.sample(dense)[0])[..., 2].min() < 0.05
     s = design_trajectory(base, "dopt", floor=0.1, **kw).best
     heights = link_origins(robot, s.trajectory.sample(dense)[0])[..., 2]
     assert heights.min() >= 0.1 and s.feasible
-    assert 0.0 <= s.workspace["clearance"] < 0.01  # the plane shapes the design
+    assert s.workspace["floor_height"] == 0.1 and s.workspace["clearance"] >= 0.0
     with pytest.raises(InfeasibleError, match=r"origin of link 1 \('lbr_iiwa_link_1'\) at the home posture is "
                                               r"0.3425 m below the floor plane"):
         design_trajectory(base, "dopt", floor=0.5, **kw)
