@@ -7,8 +7,8 @@
 """
 
 from dynid_env.suite.report import write_report
-from dynid_env.suite.runner import InlineExecutor, SuiteRun, read_results, run_suite
+from dynid_env.suite.runner import InlineExecutor, SuiteRun, plan_suite, read_results, run_suite
 from dynid_env.suite.spec import PluginChoice, SuiteSpec, load_suite
 
-__all__ = ["InlineExecutor", "PluginChoice", "SuiteRun", "SuiteSpec", "load_suite", "read_results", "run_suite",
+__all__ = ["InlineExecutor", "PluginChoice", "SuiteRun", "SuiteSpec", "load_suite", "plan_suite", "read_results", "run_suite",
            "write_report"]

@@ -8,8 +8,17 @@
   data: the noise seed depends on (suite seed, criterion, noise level, trial)
   only, so comparisons are paired.
 
-A cell never raises: an error (or a NaN estimate) is recorded with
-``status = "failed"`` and the message, and the suite goes on.
+A cell never raises: an error (or a NaN estimate, or a design whose criterion value is not
+finite) is recorded with ``status = "failed"`` and the message, and the suite goes on; nothing
+downstream runs on a failed design.
+
+Every record carries ``env``, the id of the environment (package versions, plugin code) of the
+process that computed it (:mod:`dynid_env.suite.environment`); when that differs from the id
+the caller expected (a Dask worker with other code, say) the record also carries the details.
+
+Estimators do not share writable arrays: each gets its own :class:`IdentificationData`, whose
+arrays are read-only, over data whose cached buffers are read-only at the source; an estimator
+that writes into its input fails its own cell and changes nothing the next one sees.
 """
 
 from __future__ import annotations
@@ -53,7 +62,33 @@ def _failure(exc: BaseException) -> dict:
             "traceback": "".join(traceback.format_exception_only(type(exc), exc)).strip()}
 
 
-def run_design(spec_dict: dict, crit_index: int) -> dict:
+def _stamp(rec: dict, spec, expected_env: str | None) -> dict:
+    from dynid_env.suite.environment import worker_environment_id
+
+    env_id, env = worker_environment_id(spec)
+    rec["env"] = env_id
+    if expected_env is not None and env_id != expected_env:
+        rec["env_detail"] = env
+    return rec
+
+
+class DesignFailure(Exception):
+    """A design ran but gave nothing an estimate may run on (not a plugin exception)."""
+
+
+def _check_design(choice, res) -> None:
+    starts = list(res.starts)
+    usable = [s for s in starts if s.feasible and math.isfinite(float(s.value))]
+    if not math.isfinite(float(res.value)):
+        raise DesignFailure(f"criterion {choice.key!r} returned a non-finite value ({float(res.value)!r}) at the "
+                            f"chosen design ({len(usable)} of {len(starts)} starts usable); no estimate runs on it")
+    if not usable:
+        why = "; ".join(f"start {s.index}: {'feasible' if s.feasible else 'infeasible'}, value {float(s.value)!r}, "
+                        f"{s.status}" for s in starts[:5])
+        raise DesignFailure(f"criterion {choice.key!r}: all {len(starts)} starts failed ({why})")
+
+
+def run_design(spec_dict: dict, crit_index: int, expected_env: str | None = None) -> dict:
     """Optimise the trajectory of criterion ``crit_index``; returns the design record."""
     from dynid_env.design.optimizer import design_trajectory
     from dynid_env.suite.spec import SuiteSpec
@@ -67,12 +102,13 @@ def run_design(spec_dict: dict, crit_index: int) -> dict:
         res = design_trajectory(model, choice.name, options=choice.options, n_harmonics=spec.harmonics,
                                 period=spec.period, rate=spec.rate, Sigma=list(spec.design_sigma),
                                 starts=spec.starts, seed=spec.seed)
+        _check_design(choice, res)
         rec.update(status="ok", trajectory=res.trajectory.to_dict(), criteria=_clean(res.criteria),
                    starts=[_clean(s.criteria) for s in res.starts], feasible=[bool(s.feasible) for s in res.starts])
     except Exception as exc:  # noqa: BLE001 - a failing plugin is recorded, not fatal
         rec.update(_failure(exc))
     rec["seconds"] = time.perf_counter() - t0
-    return rec
+    return _stamp(rec, spec, expected_env)
 
 
 def _clean(d: dict) -> dict:
@@ -97,11 +133,15 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
             t = time_grid(spec.period, spec.rate)
             q, dq, ddq = traj.sample(t)
             W = model.regressor(q, dq, ddq).reshape(-1, model.n_params)
-            _CACHE[cache_key] = (t, q, dq, ddq, W, W @ truth)
+            cached = (t, q, dq, ddq, W, W @ truth)
+            for x in cached:  # shared by every later cell of this worker: nobody may write into them
+                x.flags.writeable = False
+            _CACHE[cache_key] = cached
         t, q, dq, ddq, W, tau0 = _CACHE[cache_key]
         # the mean of P periods of white noise of variance s2 has variance s2 / P
         noise = rng.standard_normal((t.size, model.n_dof)) * np.sqrt(variances / spec.periods)
         tau = tau0 + noise.reshape(-1)
+        tau.flags.writeable = False  # one data set, every estimator of the trial
         data = IdentificationData(W=W, tau=tau, param_names=tuple(model.param_names), n_dof=model.n_dof,
                                   model=model, t=t, q=q, dq=dq, ddq=ddq, tau_samples=tau.reshape(-1, model.n_dof))
         return data
@@ -124,7 +164,7 @@ def _simulate(spec, model, trajectory_dict: dict, crit_key: str, level: int, tri
 
 
 def run_estimation(spec_dict: dict, crit_key: str, trajectory_dict: dict, level: int, trials: list[int],
-                   wanted: list[str] | None = None) -> list[dict]:
+                   wanted: list[str] | None = None, expected_env: str | None = None) -> list[dict]:
     """Cells for ``trials`` of one (criterion, noise level): every estimator x assumed Sigma."""
     from dynid_env.plugins import get_host
     from dynid_env.plugins.estimator import IdentificationData
@@ -173,5 +213,5 @@ def run_estimation(spec_dict: dict, crit_key: str, trajectory_dict: dict, level:
             except Exception as exc:  # noqa: BLE001
                 rec.update(_failure(exc))
             rec["seconds"] = time.perf_counter() - t1 + sim_seconds / len(keys)
-            out.append(rec)
+            out.append(_stamp(rec, spec, expected_env))
     return out

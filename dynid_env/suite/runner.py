@@ -2,16 +2,21 @@
 
 Files in the output folder:
 
-* ``suite.json`` -- the normalised suite and its fingerprint (a resumed run
-  must have the same fingerprint);
-* ``results.jsonl`` -- one JSON object per finished cell, flushed as it
-  arrives, so a crash or Ctrl-C loses at most the tasks that were running;
-* the report (tables, plots, ``summary.json``) written by
-  :mod:`dynid_env.suite.report` once every cell is done.
+* ``suite.lock`` -- held while a run works in the folder (:mod:`dynid_env.suite.lock`): a
+  second run into the same folder is refused, a lock left by a killed run is taken over;
+* ``suite.json`` -- the normalised suite, its fingerprint, and the environment (package
+  versions, plugin code hashes, :mod:`dynid_env.suite.environment`) of every run that wrote
+  results here; a resumed run must have the same suite, and the same environment unless forced;
+* ``results.jsonl`` -- one JSON object per finished cell, flushed as it arrives, so a crash or
+  Ctrl-C loses at most the tasks that were running (:mod:`dynid_env.suite.results`);
+* the report (tables, plots, ``summary.json``) written by :mod:`dynid_env.suite.report`.
 
-Results do not depend on the order cells finish in, on ``jobs`` or on
-resuming: every random draw is seeded from the cell's identity, and the report
-sorts cells by key.
+Cells are generated lazily: a suite of 10**8 trials is counted (:attr:`SuiteSpec.n_cells`),
+planned (:func:`plan_suite`) and run in bounded pieces (``max_cells``) without a list of its
+cells, and at most a few tasks per worker are in flight at any time.
+
+Results do not depend on the order cells finish in, on ``jobs``, on the executor or on
+resuming: every random draw is seeded from the cell's identity, and the report sorts cells by key.
 """
 
 from __future__ import annotations
@@ -20,17 +25,20 @@ import json
 import math
 import os
 import time
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from dynid_env.errors import InputError
+from dynid_env.files import check_writable, write_text
 from dynid_env.suite.cells import cell_key, design_key, run_design, run_estimation
+from dynid_env.suite.environment import environment, environment_changes, environment_id
+from dynid_env.suite.lock import SuiteLock
+from dynid_env.suite.results import RESULTS, read_results, repair_results
 from dynid_env.suite.spec import SuiteSpec
+from dynid_env.suite.workers import watch_parent
 
-__all__ = ["RESULTS", "InlineExecutor", "SuiteRun", "read_results", "check_suite", "run_suite"]
-
-RESULTS = "results.jsonl"
+__all__ = ["RESULTS", "InlineExecutor", "SuiteRun", "read_results", "check_suite", "plan_suite", "run_suite"]
 
 
 class InlineExecutor(Executor):
@@ -47,7 +55,13 @@ class InlineExecutor(Executor):
 
 @dataclass
 class SuiteRun:
-    """What a run did: the records (sorted by key), the counts and where the files are."""
+    """What a run did: the records (sorted by key), the counts and where the files are.
+
+    ``complete`` is false when ``max_cells`` stopped the run early (``--resume`` continues it);
+    ``notes`` holds one sentence per thing the run repaired or took over (a torn last line, a
+    stale lock, a forced resume over other code); ``environments`` maps the ``env`` id that
+    every record carries to the package versions and plugin code that computed it.
+    """
 
     spec: SuiteSpec
     out_dir: Path
@@ -55,39 +69,44 @@ class SuiteRun:
     computed: int = 0
     reused: int = 0
     wall_time: float = 0.0
+    complete: bool = True
+    notes: list = field(default_factory=list)
+    environment_id: str = ""
+    environments: dict = field(default_factory=dict)
 
     @property
     def failed(self) -> list:
         return [r for r in self.records if r.get("status") != "ok"]
 
 
-def read_results(path: Path) -> dict:
-    """Finished cells of a results file by key; a torn last line (crash mid-write) is ignored."""
-    done = {}
-    if not path.exists():
-        return done
-    with path.open() as fh:
-        for line in fh:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            done[rec["key"]] = rec
-    return done
+def _belongs(spec: SuiteSpec, key: str, crits: set, ests: set) -> bool:
+    """Is ``key`` a cell of ``spec``? (parsed, so no list of the suite's cells is needed)"""
+    if key.startswith("design|"):
+        return key[len("design|"):] in crits
+    parts = key.split("|")
+    if len(parts) != 6 or parts[0] != "estimate" or parts[1] not in crits or parts[2] not in ests:
+        return False
+    try:
+        level, assumed, trial = (int(p.split("=", 1)[1]) for p in parts[3:])
+    except (IndexError, ValueError):
+        return False
+    return 0 <= level < len(spec.levels) and 0 <= assumed < len(spec.assumed) and 0 <= trial < spec.trials
 
 
-def _all_cells(spec: SuiteSpec) -> list[str]:
-    keys = [design_key(c.key) for c in spec.criteria]
-    for c in spec.criteria:
-        for level in range(len(spec.levels)):
-            for trial in range(spec.trials):
-                for e in spec.estimators:
-                    for a in range(len(spec.assumed)):
-                        keys.append(cell_key(c.key, e.key, level, a, trial))
-    return keys
+def _own(spec: SuiteSpec, done: dict) -> dict:
+    crits, ests = {c.key for c in spec.criteria}, {e.key for e in spec.estimators}
+    return {k: r for k, r in done.items() if _belongs(spec, k, crits, ests)}
+
+
+def plan_suite(spec: SuiteSpec, out_dir=None) -> dict:
+    """Count, without running or listing them, the cells of ``spec`` and how many of them
+    ``out_dir/results.jsonl`` already holds: ``{"cells", "designs", "estimates", "done", "to_compute"}``."""
+    designs = len(spec.criteria)
+    done = 0
+    if out_dir is not None and (Path(out_dir) / RESULTS).exists():
+        done = len(_own(spec, read_results(Path(out_dir) / RESULTS)))
+    return {"cells": spec.n_cells, "designs": designs, "estimates": spec.n_cells - designs, "done": done,
+            "to_compute": spec.n_cells - done}
 
 
 def check_suite(spec: SuiteSpec) -> None:
@@ -119,104 +138,241 @@ def check_suite(spec: SuiteSpec) -> None:
                              "(one variance per joint)")
 
 
-def run_suite(spec: SuiteSpec, out_dir, *, executor: Executor | None = None, jobs: int | None = None,
-              resume: bool = False, progress=None, chunk: int | None = None) -> SuiteRun:
+
+def _read_meta(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _check_resume(out_dir: Path, meta_old: dict, spec: SuiteSpec, done: dict, env_id: str, env: dict,
+                  force: bool, note) -> None:
+    """Refuse to resume a different suite, or (unless ``force``) results of other code."""
+    if meta_old.get("fingerprint") != spec.fingerprint():
+        raise InputError(f"{out_dir} holds results of a different suite (fingerprint {meta_old.get('fingerprint')} "
+                         f"!= {spec.fingerprint()}); use another output folder")
+    known = dict(meta_old.get("environments") or {})
+    counts: dict = {}
+    for rec in done.values():
+        counts[rec.get("env")] = counts.get(rec.get("env"), 0) + 1
+    foreign = {k: n for k, n in counts.items() if k != env_id}
+    if not foreign:
+        return
+    lines = []
+    for old_id, n in sorted(foreign.items(), key=lambda kv: str(kv[0])):
+        if old_id is None or old_id not in known:
+            lines.append(f"{n} cells record no known environment (written by an older dynid-env)")
+            continue
+        changes = environment_changes(known[old_id], env) or ["the environment id differs"]
+        lines.append(f"{n} cells were computed with environment {old_id}: " + "; ".join(changes))
+    what = "\n  ".join(lines)
+    if not force:
+        raise InputError(
+            f"{out_dir}: --resume would reuse results computed with other code or versions than now "
+            f"(environment {env_id}):\n  {what}\nUse another output folder to start afresh, or --resume --force "
+            "to keep those cells and compute only the missing ones with the current code (the results will then "
+            "be mixed; summary.json records which cells came from which versions).")
+    note(f"--force: results will be mixed: {sum(foreign.values())} reused cells were computed with other code "
+         f"than the {spec.n_cells - len(done)} computed now (environment {env_id}): {'; '.join(lines)}")
+
+
+def _as_executor(executor):
+    """A Dask ``distributed.Client`` is not itself a ``concurrent.futures.Executor``; its
+    ``get_executor()`` is (futures that ``concurrent.futures.wait`` understands)."""
+    if executor is not None and not isinstance(executor, Executor) and hasattr(executor, "get_executor"):
+        return executor.get_executor(pure=False)
+    return executor
+
+
+def run_suite(spec: SuiteSpec, out_dir, *, executor=None, jobs: int | None = None, resume: bool = False,
+              force: bool = False, progress=None, chunk: int | None = None, max_cells: int | None = None,
+              note=None) -> SuiteRun:
     """Run every cell of ``spec`` not yet in ``out_dir/results.jsonl``.
 
     Parameters
     ----------
-    executor : any :class:`concurrent.futures.Executor` (e.g. a Dask
-        ``distributed.Client`` or Ray's executor); default: a process pool with
-        ``jobs`` workers (``jobs=1``: in this process).
+    executor : a :class:`concurrent.futures.Executor` (a thread pool, Ray's executor, ...) or a
+        Dask ``distributed.Client``; default: a process pool with ``jobs`` workers (``jobs=1``:
+        in this process) whose workers end when this process dies.
+    jobs : worker processes of the default pool; with an ``executor``, its parallelism (how
+        many tasks to keep in flight: about four per worker).
     resume : continue a run in ``out_dir``; without it the folder must hold no results.
+    force : with ``resume``, reuse results computed by other package versions or plugin code
+        (refused otherwise, naming what changed); the run's notes say the results are mixed.
     progress : callable(done, total, eta_seconds) called as cells finish.
     chunk : trials per estimation task (default: enough tasks to keep every worker busy, at most 10).
+    max_cells : compute at most this many cells now (``complete`` is then false and a later
+        ``resume`` goes on); cells are generated lazily, never listed.
+    note : callable(str), told at once of what the run repaired or took over (also in ``notes``).
     """
     t_start = time.perf_counter()
     check_suite(spec)
+    if max_cells is not None and max_cells < 0:
+        raise InputError(f"max_cells: expected an integer >= 0, got {max_cells!r}")
     out_dir = Path(out_dir)
+    check_writable(out_dir, what="suite output", folder=True)
     out_dir.mkdir(parents=True, exist_ok=True)
+    run = SuiteRun(spec, out_dir)
+
+    def tell(text: str) -> None:
+        run.notes.append(text)
+        if note is not None:
+            note(text)
+
+    with SuiteLock(out_dir) as lock:
+        if lock.taken_over:
+            tell(lock.taken_over)
+        _run_locked(run, spec, out_dir, _as_executor(executor), jobs, resume, force, progress, chunk, max_cells, tell)
+    run.wall_time = time.perf_counter() - t_start
+    return run
+
+
+def _run_locked(run, spec, out_dir, executor, jobs, resume, force, progress, chunk, max_cells, tell) -> None:
     meta_path, res_path = out_dir / "suite.json", out_dir / RESULTS
-    meta = {"suite": spec.to_dict(), "fingerprint": spec.fingerprint()}
+    env = environment(spec)
+    env_id = environment_id(env)
+    meta_old = _read_meta(meta_path)
     if res_path.exists() and res_path.stat().st_size:
         if not resume:
             raise InputError(f"{out_dir} already holds results of a suite run; pass --resume to complete it "
                              "or choose another output folder")
-        old = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-        if old.get("fingerprint") != meta["fingerprint"]:
-            raise InputError(f"{out_dir} holds results of a different suite (fingerprint {old.get('fingerprint')} "
-                             f"!= {meta['fingerprint']}); use another output folder")
-    meta_path.write_text(json.dumps(meta, indent=2))
-    done = read_results(res_path)
-    all_keys = _all_cells(spec)
-    wanted = [k for k in all_keys if k not in done]
-    run = SuiteRun(spec, out_dir, reused=len(all_keys) - len(wanted))
+        repaired = repair_results(res_path)
+        if repaired:
+            tell(repaired)
+    skipped: list = []
+    done = read_results(res_path, notes=skipped)
+    for text in skipped[:3]:
+        tell(text)
+    if done:
+        _check_resume(out_dir, meta_old, spec, done, env_id, env, force, tell)
+    environments = dict(meta_old.get("environments") or {}) if done else {}
+    environments[env_id] = env
+
+    def save_meta():
+        write_text(meta_path, json.dumps({"suite": spec.to_dict(), "fingerprint": spec.fingerprint(),
+                                          "environment_id": env_id, "environment": env,
+                                          "environments": environments}, indent=2))
+
+    save_meta()
+    own = _own(spec, done)
+    total = spec.n_cells
+    run.reused = len(own)
+    budget = math.inf if max_cells is None else int(max_cells)
     jobs = jobs or os.cpu_count() or 1
     own_executor = executor is None
     if own_executor:
-        executor = InlineExecutor() if jobs == 1 else ProcessPoolExecutor(max_workers=jobs)
+        executor = InlineExecutor() if jobs == 1 else ProcessPoolExecutor(
+            max_workers=jobs, initializer=watch_parent, initargs=(os.getpid(),))
     spec_dict = spec.to_dict()
-    total, finished = len(all_keys), len(all_keys) - len(wanted)
+    state = {"finished": len(own), "computed": 0}
     t0 = time.perf_counter()
-    computed_here = 0
+    new_env = False
 
     def record(fh, recs):
-        nonlocal finished, computed_here
+        nonlocal new_env
         for rec in recs:
+            detail = rec.pop("env_detail", None)  # kept once in suite.json, not in every line
+            if detail is not None and rec.get("env") not in environments:
+                environments[rec["env"]] = detail
+                new_env = True
             fh.write(json.dumps(rec) + "\n")
             done[rec["key"]] = rec
         fh.flush()
         os.fsync(fh.fileno())
-        finished += len(recs)
-        computed_here += len(recs)
+        state["finished"] += len(recs)
+        state["computed"] += len(recs)
         if progress is not None:
-            rate = computed_here / max(time.perf_counter() - t0, 1e-9)
-            progress(finished, total, (total - finished) / rate if rate > 0 else math.inf)
+            rate = state["computed"] / max(time.perf_counter() - t0, 1e-9)
+            progress(state["finished"], total, (total - state["finished"]) / rate if rate > 0 else math.inf)
 
-    wanted_set = set(wanted)
+    pending: set = set()
+    max_inflight = 4 * jobs
+
+    def collect(fh, block: bool):
+        if not pending:
+            return
+        finished, _ = wait(pending, timeout=None if block else 0, return_when=FIRST_COMPLETED)
+        for fut in finished:
+            pending.discard(fut)
+            res = fut.result()
+            record(fh, res if isinstance(res, list) else [res])
+
+    def submit(fh, fn, *args):
+        while len(pending) >= max_inflight:
+            collect(fh, True)
+        pending.add(executor.submit(fn, *args))
+
     try:
         with res_path.open("a") as fh:
             if progress is not None:
-                progress(finished, total, math.inf)
-            futures = [executor.submit(run_design, spec_dict, i) for i, c in enumerate(spec.criteria)
-                       if design_key(c.key) in wanted_set]
-            for fut in as_completed(futures):
-                record(fh, [fut.result()])
-            tasks = []
-            n_workers = jobs
-            for c in spec.criteria:
-                design = done.get(design_key(c.key))
-                for level in range(len(spec.levels)):
-                    trials = [t for t in range(spec.trials)
-                              if any(cell_key(c.key, e.key, level, a, t) in wanted_set
-                                     for e in spec.estimators for a in range(len(spec.assumed)))]
-                    if not trials:
-                        continue
-                    if design is None or design.get("status") != "ok":
-                        why = design.get("error", "design failed") if design else "no design"
-                        record(fh, [{"key": k, "kind": "estimate", "criterion": c.key, "noise": level,
-                                     "status": "failed", "error": f"no trajectory for criterion {c.key!r}: {why}"}
-                                    for k in all_keys if k.startswith(f"estimate|{c.key}|") and f"|noise={level}|" in k
-                                    and k in wanted_set])
-                        continue
-                    size = chunk or max(1, min(10, math.ceil(spec.trials * len(spec.levels) * len(spec.criteria)
-                                                              / (4 * n_workers))))
-                    for s in range(0, len(trials), size):
-                        part = trials[s:s + size]
-                        need = [k for t in part for e in spec.estimators for a in range(len(spec.assumed))
-                                if (k := cell_key(c.key, e.key, level, a, t)) in wanted_set]
-                        tasks.append(executor.submit(run_estimation, spec_dict, c.key, design["trajectory"],
-                                                     level, part, need))
-            for fut in as_completed(tasks):
-                record(fh, fut.result())
+                progress(state["finished"], total, math.inf)
+            for i, c in enumerate(spec.criteria):
+                if design_key(c.key) not in done and budget > 0:
+                    budget -= 1
+                    submit(fh, run_design, spec_dict, i, env_id)
+            while pending:
+                collect(fh, True)
+            size = chunk or max(1, min(10, math.ceil(spec.trials * len(spec.levels) * len(spec.criteria)
+                                                      / (4 * jobs))))
+            for kind, payload in _estimation_work(spec, done, size):
+                if budget <= 0:
+                    break
+                need = payload["need"][:budget] if budget < len(payload["need"]) else payload["need"]
+                budget -= len(need)
+                if kind == "failed":
+                    record(fh, [dict(payload["record"], **_key_fields(spec, k), env=env_id) for k in need])
+                    continue
+                trials = sorted({_trial_of(k) for k in need})
+                submit(fh, run_estimation, spec_dict, payload["criterion"], payload["trajectory"],
+                       payload["level"], trials, need, env_id)
+                collect(fh, False)
+            while pending:
+                collect(fh, True)
     except BaseException:
         # Ctrl-C or a crash: what is in results.jsonl stays; do not wait for running tasks.
+        for fut in pending:
+            fut.cancel()
         if own_executor:
             executor.shutdown(wait=False, cancel_futures=True)
         raise
+    finally:
+        if new_env:
+            save_meta()
     if own_executor:
         executor.shutdown(wait=True)
-    run.records = [done[k] for k in sorted(done) if k in set(all_keys)]
-    run.computed = computed_here
-    run.wall_time = time.perf_counter() - t_start
-    return run
+    mine = _own(spec, done)
+    run.records = [mine[k] for k in sorted(mine)]
+    run.computed = state["computed"]
+    run.complete = len(mine) == total
+    run.environment_id, run.environments = env_id, environments
+
+
+def _trial_of(key: str) -> int:
+    return int(key.rsplit("|trial=", 1)[1])
+
+
+def _key_fields(spec: SuiteSpec, key: str) -> dict:
+    """The fields of an estimate record that its key determines."""
+    _, crit, est, level, assumed, trial = key.split("|")
+    return {"key": key, "criterion": crit, "estimator": est, "noise": int(level.split("=")[1]),
+            "assumed": int(assumed.split("=")[1]), "trial": int(trial.split("=")[1])}
+
+
+def _estimation_work(spec: SuiteSpec, done: dict, size: int):
+    """Lazily, per (criterion, noise level, chunk of ``size`` trials): the cell keys still to do,
+    as ``("task", ...)`` or, when the criterion's design failed, ``("failed", ...)``."""
+    for c in spec.criteria:
+        design = done.get(design_key(c.key))
+        for level in range(len(spec.levels)):
+            for s in range(0, spec.trials, size):
+                need = [k for t in range(s, min(s + size, spec.trials)) for e in spec.estimators
+                        for a in range(len(spec.assumed)) if (k := cell_key(c.key, e.key, level, a, t)) not in done]
+                if not need:
+                    continue
+                if design is None or design.get("status") != "ok":
+                    why = design.get("error", "design failed") if design else "no design"
+                    yield "failed", {"need": need, "record": {
+                        "kind": "estimate", "status": "failed", "error": f"no trajectory for criterion {c.key!r}: {why}"}}
+                    continue
+                yield "task", {"need": need, "criterion": c.key, "trajectory": design["trajectory"], "level": level}

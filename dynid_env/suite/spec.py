@@ -94,12 +94,13 @@ class SuiteSpec:
     trials: int = 10
     seed: int = 0
     output: str = ""
+    baseline: str = ""                # "criterion+estimator" the report compares with ([report] baseline)
 
     @classmethod
     def from_dict(cls, doc: dict, *, source_path: str | None = None, notes: list | None = None) -> "SuiteSpec":
         """Validate a parsed suite document; a deprecated key appends one sentence to ``notes``."""
         top = {"name": str, "robot": str, "model": str, "seed": int, "trajectory": dict, "design": dict,
-               "criteria": list, "estimators": list, "noise": dict, "data": dict, "output": dict, "schema": int}
+               "criteria": list, "estimators": list, "noise": dict, "data": dict, "output": dict, "report": dict, "schema": int}
         _check_keys(doc, top, "")
         schema = _get(doc, "schema", int, SCHEMA_VERSION, "")
         if schema != SCHEMA_VERSION:
@@ -118,6 +119,8 @@ class SuiteSpec:
         _check_keys(data, {"source": 1, "periods": 1, "trials": 1}, "data")
         out = doc.get("output", {})
         _check_keys(out, {"dir": 1}, "output")
+        report = doc.get("report", {})
+        _check_keys(report, {"baseline": 1}, "report")
 
         def choices(kind: str) -> tuple:
             items = doc.get(kind)
@@ -166,7 +169,7 @@ class SuiteSpec:
             design_sigma=design_sigma, criteria=choices("criteria"), estimators=choices("estimators"),
             levels=levels, assumed=assumed, source=source, periods=_get(data, "periods", int, 1, "data"),
             trials=_get(data, "trials", int, 10, "data"), seed=_get(doc, "seed", int, 0, ""),
-            output=_get(out, "dir", str, "", "output"),
+            output=_get(out, "dir", str, "", "output"), baseline=_get(report, "baseline", str, "", "report"),
         )
         for key, low in (("trajectory.harmonics", spec.harmonics), ("design.starts", spec.starts),
                          ("data.periods", spec.periods), ("data.trials", spec.trials)):
@@ -174,7 +177,30 @@ class SuiteSpec:
                 raise _fail(key, "an integer >= 1", low)
         if spec.period <= 0 or spec.rate <= 0:
             raise _fail("trajectory.period/rate", "positive numbers", (spec.period, spec.rate))
+        if spec.baseline:
+            spec.split_baseline()
         return spec
+
+    def split_baseline(self, text: str | None = None) -> tuple[str, str]:
+        """``(criterion key, estimator key)`` of ``[report] baseline = "CRITERION+ESTIMATOR"``;
+        without one: the first criterion with ``wls`` (else with the first estimator)."""
+        crits, ests = [c.key for c in self.criteria], [e.key for e in self.estimators]
+        text = self.baseline if text is None else text
+        if not text:
+            return crits[0], ("wls" if "wls" in ests else ests[0])
+        # keys may themselves hold '+' (options, labels): try every split
+        for i, ch in enumerate(text):
+            if ch == "+" and text[:i] in crits and text[i + 1:] in ests:
+                return text[:i], text[i + 1:]
+        pairs = [f"{c}+{e}" for c in crits for e in ests]
+        close = difflib.get_close_matches(text, pairs, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise _fail("report.baseline", f"'CRITERION+ESTIMATOR' of this suite (e.g. {pairs[0]!r}){hint}", text)
+
+    @property
+    def n_cells(self) -> int:
+        """Number of cells (designs + estimates), counted without listing them."""
+        return len(self.criteria) * (1 + len(self.levels) * self.trials * len(self.estimators) * len(self.assumed))
 
     @classmethod
     def from_normalized(cls, d: dict) -> "SuiteSpec":
@@ -197,6 +223,7 @@ class SuiteSpec:
         """Hash of everything that determines the results (not the output folder)."""
         d = self.to_dict()
         d.pop("output")
+        d.pop("baseline")  # the report's reference changes no result
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
