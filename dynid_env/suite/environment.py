@@ -34,8 +34,11 @@ def _package_version(name: str) -> str | None:
 def _code_hash(cls) -> tuple[str | None, str | None]:
     try:
         path = inspect.getsourcefile(cls)
-    except TypeError:  # a built-in or C class has no source file
+    except TypeError:  # a C class, or a module not in sys.modules (loaded by hand)
         path = None
+    if not path:  # the file its methods were compiled from
+        codes = [v.__code__ for v in vars(cls).values() if hasattr(v, "__code__")]
+        path = codes[0].co_filename if codes else None
     if not path:
         return None, None
     try:
