@@ -65,8 +65,9 @@ def dask_client(scheduler: str | None, workers: int | None):
     import os
 
     n = workers or os.cpu_count() or 1
+    # loopback only, the dashboard on a free port (8787 may be taken by another cluster)
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         yield client
 
 
