@@ -64,10 +64,15 @@ def dask_client(scheduler: str | None, workers: int | None):
         return
     import os
 
+    import dask
+
     n = workers or os.cpu_count() or 1
-    # loopback only, the dashboard on a free port (8787 may be taken by another cluster)
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
+    # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which made the designs
+    # (many mid-sized numpy temporaries) 1.3-1.6x slower here; None keeps glibc's default.
+    # Loopback only; the dashboard on a free port (8787 may be taken by another cluster).
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                         dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         yield client
 
 
