@@ -79,6 +79,7 @@ def dask_client(scheduler: str | None, workers: int | None):
 def run(args: argparse.Namespace) -> int:
     from dynid_env.errors import InputError
     from dynid_env.suite import load_suite, plan_suite, run_suite, write_report
+    from dynid_env.suite.runner import check_suite
     from dynid_env.cli._progress import Progress
 
     notes: list[str] = []
@@ -94,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--scheduler needs --executor dask")
     out = args.out or Path(spec.output or Path("runs") / spec.name)
     if args.dry_run:
+        check_suite(spec)  # what no cell could run is refused here too
         plan = plan_suite(spec, out)
         print(f"suite {spec.name!r}: {plan['cells']} cells ({plan['designs']} designs, {plan['estimates']} "
               f"estimates); {plan['done']} already in {out}, {plan['to_compute']} to compute"

@@ -23,6 +23,7 @@ that writes into its input fails its own cell and changes nothing the next one s
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -167,7 +168,6 @@ def run_estimation(spec_dict: dict, crit_key: str, trajectory_dict: dict, level:
                    wanted: list[str] | None = None, expected_env: str | None = None) -> list[dict]:
     """Cells for ``trials`` of one (criterion, noise level): every estimator x assumed Sigma."""
     from dynid_env.plugins import get_host
-    from dynid_env.plugins.estimator import IdentificationData
 
     from dynid_env.suite.spec import SuiteSpec
 
@@ -200,9 +200,8 @@ def run_estimation(spec_dict: dict, crit_key: str, trajectory_dict: dict, level:
                 assumed = spec.assumed[a]
                 s2 = np.asarray(spec.levels[level] if assumed == "true" else assumed, dtype=float) / spec.periods
                 n_rows = data.W.shape[0]
-                fit_data = IdentificationData(W=data.W, tau=data.tau, Sigma=np.tile(s2, n_rows // model.n_dof),
-                                              param_names=data.param_names, n_dof=data.n_dof, model=data.model,
-                                              t=data.t, q=data.q, dq=data.dq, ddq=data.ddq, tau_samples=data.tau_samples)
+                # a data object of its own (every field kept, read-only views), with this Sigma
+                fit_data = dataclasses.replace(data, Sigma=np.tile(s2, n_rows // model.n_dof), meta=dict(data.meta))
                 est = host.estimators.get(choice.name)(**choice.options).fit(fit_data)
                 theta = np.asarray(est.theta_, dtype=float)
                 if theta.shape != (model.n_params,) or not np.all(np.isfinite(theta)):
