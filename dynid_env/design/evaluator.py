@@ -27,6 +27,13 @@ class Evaluator:
         self._needs_D = bool(needs_D)
         #: factor on the objective SLSQP sees (1; values reported are unscaled)
         self.scale = 1.0
+        #: the first NaN the criterion returned (value, gradient or constraint), as a sentence;
+        #: a start with one is a failed start, whatever SLSQP says
+        self.nonfinite: str | None = None
+
+    def _flag(self, what: str) -> None:
+        if self.nonfinite is None:
+            self.nonfinite = f"the criterion returned NaN in its {what} (evaluation {self.n_eval})"
 
     def set_grid(self, problem: DesignProblem, form, eps: float) -> None:
         self.problem, self.form, self.eps, self._key = problem, form, eps, None
@@ -50,7 +57,9 @@ class Evaluator:
 
     def objective(self, v) -> float:
         f = self.form.objective(self._at(v), v[self.problem.n_z:])
-        # rank-deficient W: a large finite value keeps SLSQP's line search working
+        if f != f:
+            self._flag("value")
+        # rank-deficient W (+inf): a large finite value keeps SLSQP's line search working
         return float(f) * self.scale if math.isfinite(f) else 1e20
 
     def objective_grad(self, v) -> np.ndarray:
@@ -63,6 +72,9 @@ class Evaluator:
         if gw is None:
             return self.scale * self._fd_gradient(v, lambda u: self.form.objective(self._at(u), u[self.problem.n_z:]))
         gW, ga = gw
+        if np.isnan(np.asarray(gW, dtype=float)).any() or np.isnan(np.asarray(ga, dtype=float)).any():
+            self._flag("gradient")
+            return np.zeros_like(v)
         if not np.any(gW):
             gz = np.zeros(self.problem.n_z)  # epigraph objectives depend on aux only
         elif self.D is not None:
@@ -74,6 +86,8 @@ class Evaluator:
     def constraints(self, v):
         W = self._at(v)
         c = np.asarray(self.form.constraints(W, v[self.problem.n_z:]), dtype=float)
+        if np.isnan(c).any():
+            self._flag("constraints")
         return np.where(np.isfinite(c), c, -1e20)
 
     def constraints_jac(self, v):

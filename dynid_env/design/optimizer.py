@@ -393,7 +393,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             rows.add_near(v[:problem.n_z], 0.05)
     # within the limits at every instant, not only on the fine grid (a margin of 1e-7 to 1e-5)
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
-    return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success,
+    return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success, "nonfinite": ev.nonfinite,
             "active_rows": int(rows.n_rows + (trows.n_rows if trows is not None else 0)
                                + (wrows.n_rows if wrows is not None else 0))}
 
@@ -446,6 +446,13 @@ def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra
     tol = float(getattr(crit, "tol", 1e-6))
     feasible = (grid.max_violation <= 1e-6 and math.isfinite(values["cond"])
                 and all(c >= -tol for c in cons.values()))
+    # a criterion that returned NaN anywhere on the way, or at the end, fails the start: its
+    # optimiser was steered by (or stopped on) a number that means nothing
+    failure = run.get("nonfinite")
+    if failure is None and value != value:
+        failure = "the criterion's value at the final trajectory is NaN"
+    status = run["status"] if failure is None else f"failed: {failure} (SLSQP: {run['status']})"
+    feasible = feasible and failure is None
     torque = None
     if problem.torque is not None:
         tl = problem.torque
@@ -465,9 +472,13 @@ def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra
                        constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
                        boundary_residual=traj.boundary_residual(q_home=problem.q_home), feasible=bool(feasible),
                        iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
-                       status=run["status"], success=run["success"], active_rows=run["active_rows"],
+                       status=status, success=run["success"] and failure is None, active_rows=run["active_rows"],
                        torque=torque, workspace=workspace)
 def _infeasible_message(crit, form, results) -> str:
+    failed = [r for r in results if r.status.startswith("failed: ")]
+    if failed and len(failed) == len(results):
+        return (f"criterion {crit.name!r}: every start failed ({len(failed)}); the first: "
+                f"{failed[0].status[len('failed: '):]}. Fix the criterion (check_criterion finds such bugs)")
     worst = {}
     for r in results:
         for name, c in r.constraints.items():

@@ -141,3 +141,27 @@ def test_a_plain_criterion_without_gradient_needs_no_special_case(model):
     assert s.feasible
     assert s.value == pytest.approx(s.criteria["dopt"], rel=1e-9)
     assert s.value < -70.0          # random starts sit near -60
+
+
+class _NaNGradient(Criterion):
+    name = "nan_gradient_design"
+
+    def evaluate(self, W, *, Sigma=None):
+        return float(np.linalg.cond(W))
+
+    def gradient(self, W, *, Sigma=None):
+        return np.full_like(W, np.nan)
+
+
+class _NaNValue(Criterion):
+    name = "nan_value_design"
+
+    def evaluate(self, W, *, Sigma=None):
+        return float("nan")
+
+
+@pytest.mark.parametrize("crit, what", [(_NaNGradient(), "gradient"), (_NaNValue(), "value")])
+def test_a_criterion_returning_nan_fails_every_start_with_the_reason(crit, what):
+    with pytest.raises(InfeasibleError, match=rf"every start failed \(2\); the first: the criterion returned NaN "
+                                              rf"in its {what}"):
+        design_trajectory(Planar2PaperModel(), crit, starts=2, maxiter=30, seed=0)
