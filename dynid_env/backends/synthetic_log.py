@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env.files import atomic_write, write_text
 from dynid_env.errors import InputError
 from dynid_env.input_checks import reject_unknown
 
@@ -185,13 +186,14 @@ def write_real_like_log(out_dir, *, robot: str = "franka_panda", duration: float
     log_path, mapping_path, truth_path = out / "log.csv", out / "mapping.toml", out / "truth.json"
     header = (["stamp_us", "mode"] + [f"q{j + 1}" for j in range(n)] + [f"dq{j + 1}" for j in range(n)]
               + [f"tau{j + 1}" for j in range(n)])
-    with open(log_path, "w") as fh:
+    with atomic_write(log_path) as fh:
         fh.write(",".join(header) + "\n")
         for k in range(t.size):
             cells = [str(stamp_us[k]), "RUN"] + [repr(float(v)) for v in (*q_meas[k], *dq_meas[k], *tau[k])]
             fh.write(",".join(cells) + "\n")
     cols = lambda p: "[" + ", ".join(f'"{p}{j + 1}"' for j in range(n)) + "]"  # noqa: E731
-    mapping_path.write_text(
+    write_text(
+        mapping_path,
         "# Column mapping of the real-like log (docs/real-log.md)\n"
         "sampling_tolerance = 20     # skipped ticks and stale runs: steps up to 21 ms between fresh rows are interpolated\n\n"
         "[time]\ncolumn = \"stamp_us\"\nunit = \"us\"\n\n"
@@ -205,7 +207,7 @@ def write_real_like_log(out_dir, *, robot: str = "franka_panda", duration: float
             "step_max": float(np.diff(t).max()), "period": duration / periods, "seed": seed}
     truth = {"robot": robot, "coulomb_offset": True, "param_names": list(model.param_names),
              "theta": [float(x) for x in theta], "defects": asdict(d), "trajectory": traj.to_dict(), **info}
-    truth_path.write_text(json.dumps(truth, indent=1))
+    write_text(truth_path, json.dumps(truth, indent=1))
     return SyntheticLog(log_path=log_path, mapping_path=mapping_path, truth_path=truth_path, robot=robot,
                         model=model, theta=theta, times=t, defects=d, info=info)
 

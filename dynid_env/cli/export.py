@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env.files import atomic_write
 from dynid_env.cli._common import add_output_option, add_robot_options
 
 __all__ = ["register", "run", "export_result", "plot_estimates"]
@@ -115,8 +116,8 @@ def plot_estimates(names, estimate, std, urdf, path, *, exported=None, title: st
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, dpi=110, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
     return path
 

@@ -48,7 +48,7 @@ from dynid_env.design.evaluator import Evaluator
 from dynid_env.design.limit_rows import PeakConstraints, SampleRows, TorquePeaks
 from dynid_env.design.problem import DesignProblem, joint_names
 from dynid_env.design.random_trajectory import random_excitation
-from dynid_env.design.results import (TABLE1_CRITERIA, DesignProgress, DesignResult, DesignStart,
+from dynid_env.design.results import (TABLE1_CRITERIA, infeasible_message, DesignProgress, DesignResult, DesignStart,
                                       evaluate_all_criteria, resolve_criterion)
 from dynid_env.design.starts import (SCREEN_PENALTY, check_identifiable, feasible_scale, formulation, grid_view,
                                      screened_starts)
@@ -192,7 +192,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
             progress(i, int(starts), res)
     feasible = [r for r in results if r.feasible]
     if not feasible:
-        raise InfeasibleError(_infeasible_message(crit, form, results))
+        raise InfeasibleError(infeasible_message(crit, form, results))
     best = min(feasible, key=lambda r: (r.value, r.index))
     settings = {"n_dof": problem.n_dof, "n_params": problem.n_params, "n_harmonics": problem.n_harmonics,
                 "period": problem.period, "rate": problem.rate, "n_samples": problem.n_samples,
@@ -474,27 +474,6 @@ def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra
                        iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
                        status=status, success=run["success"] and failure is None, active_rows=run["active_rows"],
                        torque=torque, workspace=workspace)
-def _infeasible_message(crit, form, results) -> str:
-    failed = [r for r in results if r.status.startswith("failed: ")]
-    if failed and len(failed) == len(results):
-        return (f"criterion {crit.name!r}: every start failed ({len(failed)}); the first: "
-                f"{failed[0].status[len('failed: '):]}. Fix the criterion (check_criterion finds such bugs)")
-    worst = {}
-    for r in results:
-        for name, c in r.constraints.items():
-            worst[name] = max(worst.get(name, -np.inf), c)
-    bad = [f"{name} (best slack {val:.4g} over {len(results)} start(s))" for name, val in worst.items() if val < 0]
-    if bad:
-        return (f"criterion {crit.name!r} {crit.options}: no start met the constraint " + "; ".join(bad)
-                + ". The target is probably unattainable under these limits; relax it (e.g. a larger omega2) "
-                  "or widen the limits")
-    if any(not math.isfinite(r.criteria.get("cond", np.inf)) for r in results):
-        return ("the observation matrix is rank deficient at every optimum: too few harmonics or samples for "
-                "the parameters, or the model has unidentifiable (non-base) parameters; use base parameters")
-    viol = max(r.grid["max_violation"] for r in results)
-    return f"no start met the joint limits on the grid (largest violation {viol:.3g}); widen the limits"
-
-
 def _sigma_summary(problem: DesignProblem):
     S = problem.Sigma
     if S.ndim == 1:

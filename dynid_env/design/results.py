@@ -11,7 +11,7 @@ import numpy as np
 from dynid_env.errors import InputError
 from dynid_env.trajectory.fourier import FourierTrajectory
 
-__all__ = ["DesignResult", "DesignStart", "DesignProgress", "resolve_criterion", "evaluate_all_criteria",
+__all__ = ["DesignResult", "infeasible_message", "DesignStart", "DesignProgress", "resolve_criterion", "evaluate_all_criteria",
            "TABLE1_CRITERIA"]
 
 #: Criteria reported for every optimum (the paper's Table 1 rows with default weights, F2 included).
@@ -210,4 +210,22 @@ def _jsonable(d: dict) -> dict:
     return out
 
 
-
+def infeasible_message(crit, form, results) -> str:
+    failed = [r for r in results if r.status.startswith("failed: ")]
+    if failed and len(failed) == len(results):
+        return (f"criterion {crit.name!r}: every start failed ({len(failed)}); the first: "
+                f"{failed[0].status[len('failed: '):]}. Fix the criterion (check_criterion finds such bugs)")
+    worst = {}
+    for r in results:
+        for name, c in r.constraints.items():
+            worst[name] = max(worst.get(name, -np.inf), c)
+    bad = [f"{name} (best slack {val:.4g} over {len(results)} start(s))" for name, val in worst.items() if val < 0]
+    if bad:
+        return (f"criterion {crit.name!r} {crit.options}: no start met the constraint " + "; ".join(bad)
+                + ". The target is probably unattainable under these limits; relax it (e.g. a larger omega2) "
+                  "or widen the limits")
+    if any(not math.isfinite(r.criteria.get("cond", np.inf)) for r in results):
+        return ("the observation matrix is rank deficient at every optimum: too few harmonics or samples for "
+                "the parameters, or the model has unidentifiable (non-base) parameters; use base parameters")
+    viol = max(r.grid["max_violation"] for r in results)
+    return f"no start met the joint limits on the grid (largest violation {viol:.3g}); widen the limits"

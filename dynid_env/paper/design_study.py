@@ -229,7 +229,8 @@ def _figure5(path: Path, model, traj, setup):
     ax.set_title("Figure 5: condition number vs trajectory points (F4 optimum)")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, dpi=120, format="png")
     plt.close(fig)
     return path
 

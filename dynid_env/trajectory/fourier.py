@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env.files import atomic_write, write_text
 from dynid_env.errors import InputError, ShapeError
 from dynid_env.input_checks import as_float_array, check_finite
 from dynid_env.trajectory.limits import LimitReport, TrajectoryLimits
@@ -239,7 +240,7 @@ class FourierTrajectory:
     def save_json(self, path, **kwargs) -> Path:
         """Write :meth:`to_dict` (keyword arguments passed on) to ``path``."""
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(**kwargs), indent=2))
+        write_text(path, json.dumps(self.to_dict(**kwargs), indent=2))  # atomic: never a torn file
         return path
 
     @classmethod
@@ -260,7 +261,7 @@ class FourierTrajectory:
         q, dq, ddq = self.sample(t)
         n = self.n_dof
         header = ["t"] + [f"q{j + 1}" for j in range(n)] + [f"dq{j + 1}" for j in range(n)] + [f"ddq{j + 1}" for j in range(n)]
-        with path.open("w", newline="") as fh:
+        with atomic_write(path, "w", newline="") as fh:
             fh.write("# dynid-env fourier trajectory samples (t s, q rad, dq rad/s, ddq rad/s^2)\n")
             fh.write(f"# period={self.period!r} n_harmonics={self.n_harmonics} rate={float(rate)!r}\n")
             w = csv.writer(fh)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dynid_env.files import atomic_write
 from dynid_env.trajectory.fourier import time_grid
 
 __all__ = ["plot_trajectory"]
@@ -37,6 +38,7 @@ def plot_trajectory(traj, limits, path, *, title: str = "", rate: float = 100.0)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, dpi=120, format="png")
     plt.close(fig)
     return Path(path)
