@@ -176,15 +176,8 @@ def resolve_criterion(criterion, options: dict | None = None, *, host=None):
 
 
 def _lookup(host, name: str):
-    reg = host.criteria
-    try:
-        return reg.get(name)
-    except Exception as first:  # try aliases (F1..F4 etc.) before reporting the original error
-        for other in reg.names():
-            cls = reg.get(other)
-            if name.lower() in (a.lower() for a in getattr(cls, "aliases", ())):
-                return cls
-        raise first
+    # the registry resolves names and aliases (F1..F4), and refuses an ambiguous alias
+    return host.criteria.get(name)
 
 
 def evaluate_all_criteria(W, Sigma=None, *, host=None, extra=None) -> dict:
