@@ -28,6 +28,8 @@ from dynid_env.plugins.backend import Backend, BackendState, Status
 from dynid_env.errors import BackendError, InputError, ShapeError
 from dynid_env.input_checks import reject_unknown
 
+__all__ = ["FakeBackend"]
+
 
 class FakeBackend(Backend):
     """Deterministic stand-in for an arm (see the module docstring).

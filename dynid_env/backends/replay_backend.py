@@ -20,6 +20,8 @@ from dynid_env.plugins.backend import Backend, BackendState, Status
 from dynid_env.errors import BackendError, InputError, RecordingError, ShapeError
 from dynid_env.input_checks import reject_unknown
 
+__all__ = ["ReplayBackend"]
+
 
 class ReplayBackend(Backend):
     """Replay a recording (see the module docstring).

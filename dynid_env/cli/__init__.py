@@ -18,6 +18,8 @@ import sys
 
 from dynid_env.errors import DynIdError
 
+__all__ = ["build_parser", "main"]
+
 
 def build_parser() -> argparse.ArgumentParser:
     from dynid_env import __version__

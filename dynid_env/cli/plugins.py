@@ -14,6 +14,8 @@ import json
 import dynid_env.plugins as plugin_host
 from dynid_env.plugins.registry import DISABLE_AUTOLOAD_ENV, KINDS, PluginFailure, PluginHost, PluginInfo
 
+__all__ = ["register", "run", "collect", "format_text"]
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(

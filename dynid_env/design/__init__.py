@@ -1,1 +1,3 @@
 """Stage 3, excitation design: the constrained optimisation of a trajectory for a criterion plugin."""
+
+__all__ = []

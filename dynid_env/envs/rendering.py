@@ -11,6 +11,8 @@ import numpy as np
 
 from dynid_env.errors import InputError
 
+__all__ = ["ArmViewer"]
+
 
 class ArmViewer:
     """Render an arm at joint positions ``q`` as an ``(height, width, 3)`` uint8 image.

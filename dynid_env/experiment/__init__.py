@@ -4,3 +4,5 @@ format every later stage reads) and the safety supervisor between a loop and any
 The runner and the supervisor work against the :class:`dynid_env.plugins.backend.Backend`
 contract only; concrete arms are in :mod:`dynid_env.backends`.
 """
+
+__all__ = []

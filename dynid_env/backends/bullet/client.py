@@ -14,6 +14,8 @@ import inspect
 
 from dynid_env.errors import BackendError
 
+__all__ = ["PrivateBulletClient"]
+
 # pybullet functions that take no physicsClientId (pure maths)
 _UNBOUND = frozenset({"invertTransform", "multiplyTransforms", "getMatrixFromQuaternion", "getEulerFromQuaternion",
                       "computeViewMatrixFromYawPitchRoll", "computeProjectionMatrixFOV", "getQuaternionFromEuler",

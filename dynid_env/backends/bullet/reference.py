@@ -11,6 +11,8 @@ import numpy as np
 
 from dynid_env.backends.bullet.urdf_loading import load_urdf
 
+__all__ = ["inverse_dynamics_gravity", "pybullet_inverse_dynamics", "rigid_body_theta", "compare_with_pybullet"]
+
 
 def inverse_dynamics_gravity(p, body: int, gravity, cid: int) -> np.ndarray:
     """The gravity to give PyBullet so that ``calculateInverseDynamics`` sees the true one.

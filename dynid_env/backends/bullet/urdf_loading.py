@@ -19,6 +19,8 @@ import xml.etree.ElementTree as ET
 
 from dynid_env.errors import BackendError
 
+__all__ = ["MissingGeometryWarning", "load_urdf"]
+
 
 class MissingGeometryWarning(UserWarning):
     """PyBullet could not load the URDF's meshes; it was loaded without visual and collision shapes."""

@@ -10,3 +10,5 @@
 
 See ``docs/real-robot.md`` for the byte-by-byte specification.
 """
+
+__all__ = []

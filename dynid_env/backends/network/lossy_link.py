@@ -27,6 +27,8 @@ from dynid_env.errors import InputError
 
 from dynid_env.backends.network.server import _loopback
 
+__all__ = ["LossyLink"]
+
 _DIRECTIONS = ("up", "down")
 
 
