@@ -91,7 +91,7 @@ import numpy as np
 
 from dynid_env.plugins.backend import Backend, BackendState, Status
 
-from dynid_env.backends.bullet.urdf_loading import load_urdf
+from dynid_env.backends.bullet.urdf_loading import load_urdf, zero_massless_links
 from dynid_env.model.urdf_export import model_urdf
 from dynid_env.errors import BackendError, InputError, ShapeError
 from dynid_env.input_checks import per_joint, reject_unknown
@@ -349,17 +349,9 @@ class PyBulletBackend(Backend):
 
     def _zero_massless_links(self) -> None:
         """Links without ``<inertial>`` are massless, as in the model (PyBullet would give them 1 kg)."""
-        import xml.etree.ElementTree as ET
+        import pybullet
 
-        try:
-            root = ET.parse(self._urdf_path).getroot()
-        except (OSError, ET.ParseError):  # the model parsed it already; nothing to fix if we cannot
-            return
-        massless = {link.get("name") for link in root.iter("link") if link.find("inertial") is None}
-        c, body = self._client, self._body
-        for j in range(c.getNumJoints(body)):
-            if c.getJointInfo(body, j)[12].decode() in massless and c.getDynamicsInfo(body, j)[0] != 0.0:
-                c.changeDynamics(body, j, mass=0.0, localInertiaDiagonal=[0.0, 0.0, 0.0])
+        zero_massless_links(pybullet, self._body, self._urdf_path, self._cid)
 
     # -- Backend interface ---------------------------------------------------------------
     @property

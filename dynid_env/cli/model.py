@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
                                 for n, e, v in zip(base.param_names, base.expressions, base.true_params)],
             "pybullet_check": report,
         }, indent=2))
-        return 0
+        return 0 if report is None or report["passed"] else 1
     print(model.summary())
     print(f"\nstandard parameters ({model.n_params}; per joint: {' '.join(model.per_joint_names)}):")
     for j in range(model.n_dof):
@@ -65,4 +65,9 @@ def run(args: argparse.Namespace) -> int:
               f"max |error| = {report['max_abs_error']:.2e} N·m (relative {report['relative_error']:.2e}, "
               f"max |tau| = {report['max_abs_torque']:.3g} N·m)")
         print(f"  computed by: {report['regressor_code']}")
-    return 0
+        for note in report["notes"]:
+            print(f"  note: {note}")
+        verdict = "PASS" if report["passed"] else "FAIL"
+        print(f"  {verdict}: relative error {report['relative_error']:.2e} "
+              f"{'<=' if report['passed'] else '>'} threshold {report['tolerance']:g}")
+    return 0 if report is None or report["passed"] else 1

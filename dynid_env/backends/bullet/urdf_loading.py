@@ -19,7 +19,7 @@ import xml.etree.ElementTree as ET
 
 from dynid_env.errors import BackendError
 
-__all__ = ["MissingGeometryWarning", "load_urdf"]
+__all__ = ["MissingGeometryWarning", "load_urdf", "zero_massless_links"]
 
 
 class MissingGeometryWarning(UserWarning):
@@ -70,3 +70,20 @@ def _without_geometry(path: str) -> str | None:
     with os.fdopen(fd, "wb") as fh:
         tree.write(fh)
     return out
+
+
+def zero_massless_links(pybullet, body: int, urdf_path, cid: int) -> list[str]:
+    """Give the links that have no ``<inertial>`` mass 0 in PyBullet, as in the model (the URDF
+    convention; PyBullet would give them 1 kg).  Returns their names."""
+    try:
+        root = ET.parse(os.fspath(urdf_path)).getroot()
+    except (OSError, ET.ParseError):  # the model parsed it already; nothing to fix if we cannot
+        return []
+    massless = {link.get("name") for link in root.iter("link") if link.find("inertial") is None}
+    zeroed = []
+    for j in range(pybullet.getNumJoints(body, physicsClientId=cid)):
+        name = pybullet.getJointInfo(body, j, physicsClientId=cid)[12].decode()
+        if name in massless and pybullet.getDynamicsInfo(body, j, physicsClientId=cid)[0] != 0.0:
+            pybullet.changeDynamics(body, j, mass=0.0, localInertiaDiagonal=[0.0, 0.0, 0.0], physicsClientId=cid)
+            zeroed.append(name)
+    return zeroed
