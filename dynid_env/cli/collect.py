@@ -172,6 +172,12 @@ def run(args) -> int:
         saved = _save(rec, out)
         print(f"wrote {saved}: {rec.n_samples} samples x {rec.n_dof} joints, {rec.n_periods} periods "
               f"at {rec.sample_rate:g} Hz")
+        if rec.q_ref is not None:
+            from dynid_env.experiment.tracking import tracking_report
+
+            std = [math.sqrt(v) for v in variances] if variances else None
+            for line in tracking_report(rec, model, noise_std=std).lines(rec.joint_names):
+                print(line)
         if saved != out:
             print(f"dynid collect: error: -o/--out {str(out)!r} could not be written; the recording is in {saved}",
                   file=sys.stderr)
