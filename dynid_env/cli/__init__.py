@@ -38,12 +38,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    # a user of the command line wants the warning, not the library line that raised it
+    return f"dynid: warning: {message} ({category.__name__})\n"
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
+    previous = warnings.formatwarning
+    warnings.formatwarning = _one_line_warning  # only how a shown warning is printed; filters are untouched
     try:
         return int(args.func(args) or 0)
     except DynIdError as exc:
@@ -57,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"dynid {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.formatwarning = previous
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -59,3 +59,16 @@ def test_a_failed_check_says_fail_and_exits_1(capsys, monkeypatch):
     assert main(["model", "-r", "planar2", "--check", "--samples", "20"]) == 1
     out = capsys.readouterr().out
     assert "FAIL: relative error" in out and "> threshold 1e-06" in out
+
+
+def test_warnings_are_one_line_on_the_command_line(tmp_path):
+    import subprocess
+    import sys
+
+    path = _arm_with_an_inertial_less_link(tmp_path)
+    out = subprocess.run([sys.executable, "-m", "dynid_env.cli", "model", "-r", str(path)], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    warning = [line for line in out.stderr.splitlines() if "MasslessLinkWarning" in line]
+    assert warning == [f"dynid: warning: {path.name}: link 'l1' has no <inertial>; taken as massless (URDF "
+                       f"convention; PyBullet would use mass 1) (MasslessLinkWarning)"]
