@@ -24,7 +24,7 @@ from dynid_env import paper_setup
 from dynid_env.errors import InputError
 
 __all__ = [
-    "add_robot_options", "add_output_option", "add_noise_options", "add_seed_option",
+    "add_robot_options", "robot_options", "parse_payload", "add_output_option", "add_noise_options", "add_seed_option",
     "parse_noise_level", "noise_variances", "announce_deprecated", "limit_overrides",
 ]
 
@@ -96,6 +96,41 @@ def add_robot_options(parser, *, default_help: str, positional_alias: bool = Fal
                         help=f"{ROBOT_HELP} [{default_help}]")
     parser.add_argument("--tip-link", metavar="LINK", default=None,
                         help="last link of the chain, for branching URDFs (other branches are locked)")
+    parser.add_argument("--beyond-tip", choices=("merge", "drop"), default=None,
+                        help="what to do with links beyond --tip-link: merge them into the last link (a mounted "
+                             "hand or tool) or drop them (not on the arm); required when there are any")
+    parser.add_argument("--payload", metavar="M[,X,Y,Z[,IXX,IYY,IZZ[,IXY,IXZ,IYZ]]]", default=None,
+                        help="a rigid payload on the tip link: mass (kg), CoM in the tip frame (m), inertia about "
+                             "the CoM (kg m^2)")
+
+
+def parse_payload(text: str | None) -> dict | None:
+    """``--payload M[,X,Y,Z[,IXX,IYY,IZZ[,IXY,IXZ,IYZ]]]`` as :func:`~dynid_env.model.robots.load_robot`'s dict."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"--payload: expected comma-separated numbers (mass[,x,y,z[,ixx,iyy,izz[,ixy,ixz,iyz]]]), "
+                         f"got {text!r}") from None
+    if len(values) not in (1, 4, 7, 10):
+        raise InputError(f"--payload: expected 1, 4, 7 or 10 numbers (mass, CoM, inertia), got {len(values)} ({text!r})")
+    out = {"mass": values[0]}
+    if len(values) >= 4:
+        out["com"] = values[1:4]
+    if len(values) >= 7:
+        out["inertia"] = values[4:]
+    return out
+
+
+def robot_options(args, recorded: dict | None = None) -> dict:
+    """``tip_link``, ``beyond_tip`` and ``payload`` for :func:`~dynid_env.model.robots.load_robot` from the
+    command line, falling back on ``recorded`` (a recording's or result's record of them)."""
+    recorded = recorded or {}
+    payload = parse_payload(getattr(args, "payload", None))
+    return {"tip_link": args.tip_link or recorded.get("tip_link"),
+            "beyond_tip": getattr(args, "beyond_tip", None) or recorded.get("beyond_tip"),
+            "payload": payload if payload is not None else recorded.get("payload")}
 
 
 class _OutOrDesignOption(argparse.Action):

@@ -43,7 +43,7 @@ from pathlib import Path
 
 from dynid_env import paper_setup
 from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
-                                   limit_overrides, noise_variances, parse_noise_level)
+                                   limit_overrides, noise_variances, parse_noise_level, robot_options)
 from dynid_env.cli._signals import SignalStop, StopOnSignal
 from dynid_env.errors import DynIdError, InputError
 
@@ -197,7 +197,7 @@ def robot_for_trajectory(args, designed_for: dict, trajectory_file) -> tuple[str
     """
     from dynid_env.model.robots import canonical_robot, load_robot, robot_reference
 
-    model = load_robot(args.robot or paper_setup.ROBOT, tip_link=args.tip_link, limits=limit_overrides(args))
+    model = load_robot(args.robot or paper_setup.ROBOT, **robot_options(args), limits=limit_overrides(args))
     robot = robot_reference(model)
     named = designed_for.get("robot")
     if named is not None:

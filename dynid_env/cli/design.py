@@ -10,7 +10,7 @@ import sys
 
 from dynid_env import paper_setup
 from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
-                                   limit_overrides, noise_variances)
+                                   limit_overrides, noise_variances, robot_options)
 
 EPILOG = f"""\
 examples:
@@ -217,7 +217,7 @@ def build_setting(args):
     from dynid_env.trajectory.limits import TrajectoryLimits, override_limits
 
     name = args.robot or paper_setup.ROBOT
-    robot = load_robot(name, tip_link=args.tip_link, limits=limit_overrides(args))
+    robot = load_robot(name, **robot_options(args), limits=limit_overrides(args))
     kind = args.model
     if kind == "auto":
         from dynid_env.identification.identify import default_model_kind

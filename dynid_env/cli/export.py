@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from dynid_env.files import atomic_write
-from dynid_env.cli._common import add_output_option, add_robot_options
+from dynid_env.cli._common import add_output_option, add_robot_options, robot_options
 
 __all__ = ["register", "run", "export_result", "plot_estimates"]
 
@@ -140,7 +140,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.result} does not say which model it identified (no 'model' entry)")
     robot = args.robot or spec["robot"]
     tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
-    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link)
+    end = robot_options(args, spec if not args.robot else None)
+    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link, beyond_tip=end["beyond_tip"],
+                          payload=end["payload"])
     done = export_result(result, model, out=args.out, plot_path=args.plot, n_check=args.samples)
     if args.json:
         print(json.dumps(done["standard_parameters"], indent=2))

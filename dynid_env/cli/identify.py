@@ -10,7 +10,7 @@ from pathlib import Path
 
 from dynid_env import paper_setup
 from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, limit_overrides,
-                                   noise_variances)
+                                   noise_variances, robot_options)
 from dynid_env.cli._log_options import add_log_options
 
 
@@ -143,10 +143,14 @@ def run(args: argparse.Namespace) -> int:
     recorded = recorded_robot(recs) if not args.robot else None
     robot = args.robot or (recorded[0] if recorded else paper_setup.ROBOT)
     tip_link = args.tip_link or (recorded[1] if recorded else None)
+    # what the recordings say the chain's end was made of (dynid collect records it), unless given
+    end = robot_options(args, {k: recs[0].metadata.get(k) for k in ("beyond_tip", "payload")}
+                        if recorded and isinstance(recs[0].metadata, dict) else None)
     kind = args.model if args.model != "auto" else default_model_kind(robot)
     if args.model == "auto" and kind == "paper" and "offset" in args.friction:
         kind = "base"  # the paper's 9 parameters have no offset term
-    model = resolve_model(robot, kind, tip_link=tip_link, friction=args.friction, limits=limit_overrides(args))
+    model = resolve_model(robot, kind, tip_link=tip_link, friction=args.friction, limits=limit_overrides(args),
+                          beyond_tip=end["beyond_tip"], payload=end["payload"])
     sigma2 = noise_variances(args, model.n_dof, robot=robot)
     sigma2 = None if sigma2 is None else np.array(sigma2)
     nc = None

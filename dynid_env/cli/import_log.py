@@ -36,6 +36,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from dynid_env.experiment.log_import import check_units, describe_import, load_foreign_csv, load_mapping
     from dynid_env.files import check_writable
+    from dynid_env.cli._common import robot_options
     from dynid_env.model.robots import load_robot, robot_reference
 
     check_writable(args.out, what="-o/--out")  # before reading a large log
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     for line in describe_import(rec.metadata["import"]):
         print(line)
     if robot is not None:
-        model = load_robot(robot, tip_link=args.tip_link)
+        model = load_robot(robot, **robot_options(args))
         rec.metadata["robot"] = robot_reference(model)
         if args.tip_link:
             rec.metadata["tip_link"] = args.tip_link

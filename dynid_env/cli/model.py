@@ -8,7 +8,7 @@ import argparse
 import json
 
 from dynid_env import paper_setup
-from dynid_env.cli._common import add_robot_options, add_seed_option, limit_overrides
+from dynid_env.cli._common import add_robot_options, add_seed_option, limit_overrides, robot_options
 
 
 def register(sub) -> None:
@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from dynid_env.model.base_parameters import compute_base_parameters
     from dynid_env.model.robots import load_robot
 
-    model = load_robot(args.robot or paper_setup.ROBOT, tip_link=args.tip_link, limits=limit_overrides(args))
+    model = load_robot(args.robot or paper_setup.ROBOT, **robot_options(args), limits=limit_overrides(args))
     base = compute_base_parameters(model, seed=args.seed)
     report = None
     if args.check:
@@ -50,6 +50,13 @@ def run(args: argparse.Namespace) -> int:
         }, indent=2))
         return 0 if report is None or report["passed"] else 1
     print(model.summary())
+    beyond = model.metadata.get("beyond_tip")
+    if beyond:
+        done = "merged into the last link" if beyond["mode"] == "merge" else "dropped"
+        print(f"  beyond the tip {model.tip_link!r}: {', '.join(beyond['links'])} ({beyond['mass']:.4g} kg) {done}")
+    payload = model.metadata.get("payload")
+    if payload:
+        print(f"  payload on {payload['link']!r}: {payload['mass']:.4g} kg at {payload['com']} m, inertia {payload['inertia']}")
     print(f"\nstandard parameters ({model.n_params}; per joint: {' '.join(model.per_joint_names)}):")
     for j in range(model.n_dof):
         chunk = model.per_joint_names

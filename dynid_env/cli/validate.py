@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from dynid_env.cli._common import add_output_option, add_robot_options, limit_overrides
+from dynid_env.cli._common import add_output_option, add_robot_options, limit_overrides, robot_options
 
 
 def register(sub) -> None:
@@ -58,8 +58,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.result} does not say which model it identified (no 'model' entry)")
     robot = args.robot or spec["robot"]
     tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
+    end = robot_options(args, spec if not args.robot else None)
     model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link,
-                          friction=spec.get("friction", DEFAULT_FRICTION), limits=limit_overrides(args))
+                          friction=spec.get("friction", DEFAULT_FRICTION), limits=limit_overrides(args),
+                          beyond_tip=end["beyond_tip"], payload=end["payload"])
     if list(model.param_names) != list(result.param_names):
         where = f"-r/--robot {args.robot!r}" if args.robot else "the model"
         raise InputError(f"the result's parameters {result.param_names} do not match those of {where}: "

@@ -78,6 +78,12 @@ def _backend_metadata(backend) -> dict:
 
         meta["robot"] = robot_reference(model)
         meta["tip_link"] = getattr(model, "tip_link", None)
+        # what the chain's end is made of, so that identification rebuilds the same arm
+        model_meta = getattr(model, "metadata", None) or {}
+        if "beyond_tip" in model_meta:
+            meta["beyond_tip"] = model_meta["beyond_tip"]["mode"]
+        if "payload" in model_meta:
+            meta["payload"] = {k: v for k, v in model_meta["payload"].items() if k != "link"}
         meta["urdf"] = getattr(model, "urdf_path", None)
         meta["joint_names"] = list(getattr(model, "joint_names", []))
     return meta

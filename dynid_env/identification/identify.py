@@ -82,7 +82,8 @@ def default_model_kind(robot: str) -> str:
 
 
 def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: str | None = None,
-                  friction=DEFAULT_FRICTION, limits: dict | None = None) -> LinearModel:
+                  friction=DEFAULT_FRICTION, limits: dict | None = None, beyond_tip: str | None = None,
+                  payload: dict | None = None) -> LinearModel:
     """The linear model to identify: ``kind`` = ``"paper"`` (planar2's 9 parameters, paper §4.1),
     ``"base"`` (numerical base parameters of any robot) or ``"standard"`` (rank-deficient; for checks).
     ``friction`` (:func:`parse_friction`) adds the Coulomb offset ``OFF`` per joint with ``"offset"``;
@@ -95,9 +96,10 @@ def resolve_model(robot: str = PAPER_ROBOT, kind: str = "paper", *, tip_link: st
     """
     from dynid_env.model.robots import load_robot
 
-    spec = ModelSpec(robot=str(robot), kind=kind, tip_link=tip_link)  # checks kind
+    spec = ModelSpec(robot=str(robot), kind=kind, tip_link=tip_link, beyond_tip=beyond_tip, payload=payload)
     terms = parse_friction(friction)
-    robot_model = load_robot(robot, tip_link=tip_link, coulomb_offset="offset" in terms, limits=limits)
+    robot_model = load_robot(robot, tip_link=tip_link, coulomb_offset="offset" in terms, limits=limits,
+                             beyond_tip=beyond_tip, payload=payload)
     if kind == "paper" and "offset" in terms:
         raise InputError("the paper's 9 parameters have no Coulomb offset; use kind='base' with friction "
                          "'viscous,coulomb,offset'")

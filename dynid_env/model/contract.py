@@ -51,11 +51,17 @@ class ModelSpec:
         (numerical base parameters) or ``"standard"`` (all standard parameters).
     tip_link : str or None
         Last link of the chain, as given (None: the robot's default).
+    beyond_tip : str or None
+        ``"merge"`` or ``"drop"``: what was done with links beyond ``tip_link``.
+    payload : dict or None
+        The payload attached to the tip (``load_robot``'s ``payload``).
     """
 
     robot: str
     kind: str
     tip_link: str | None = None
+    beyond_tip: str | None = None
+    payload: dict | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, str) or not self.robot:
@@ -66,15 +72,22 @@ class ModelSpec:
             raise InputError(f"ModelSpec.tip_link must be a string or None, got {self.tip_link!r}")
 
     def to_dict(self) -> dict:
-        """``{"robot": ..., "kind": ..., "tip_link": ...}`` (the ``model`` entry of a result JSON)."""
-        return {"robot": self.robot, "kind": self.kind, "tip_link": self.tip_link}
+        """``{"robot": ..., "kind": ..., "tip_link": ...}`` (the ``model`` entry of a result JSON), with
+        ``beyond_tip`` and ``payload`` when they are set."""
+        out = {"robot": self.robot, "kind": self.kind, "tip_link": self.tip_link}
+        if self.beyond_tip is not None:
+            out["beyond_tip"] = self.beyond_tip
+        if self.payload is not None:
+            out["payload"] = dict(self.payload)
+        return out
 
     @classmethod
     def from_dict(cls, d: dict) -> "ModelSpec":
         """Inverse of :meth:`to_dict`; ``kind`` defaults to ``"paper"`` as in old result files."""
         if not isinstance(d, dict) or "robot" not in d:
             raise InputError(f"expected a model spec dict with a 'robot' key, got {d!r}")
-        return cls(robot=str(d["robot"]), kind=d.get("kind", "paper"), tip_link=d.get("tip_link"))
+        return cls(robot=str(d["robot"]), kind=d.get("kind", "paper"), tip_link=d.get("tip_link"),
+                   beyond_tip=d.get("beyond_tip"), payload=d.get("payload"))
 
 
 @runtime_checkable

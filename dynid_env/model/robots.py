@@ -37,6 +37,7 @@ class BuiltinRobot:
     file: str                      # path inside dynid_env/data, or "pybullet_data:<relative path>"
     description: str
     tip_link: str | None = None
+    beyond_tip: str | None = None  # what lies beyond tip_link: "merge" or "drop" (see parse_urdf)
     acceleration: tuple[float, ...] | None = None  # URDF has no acceleration limits
     gear_ratio: float | None = None
     metadata: dict = field(default_factory=dict)
@@ -55,6 +56,7 @@ BUILTIN_ROBOTS: dict[str, BuiltinRobot] = {
         "pybullet_data:franka_panda/panda.urdf",
         "Franka Emika Panda arm joints from pybullet_data (fingers locked at 0 and merged into the hand)",
         tip_link="panda_hand",
+        beyond_tip="merge",
     ),
     "xarm6": BuiltinRobot("pybullet_data:xarm/xarm6_robot.urdf", "UFactory xArm 6 from pybullet_data"),
 }
@@ -107,7 +109,8 @@ def builtin_urdf_path(name: str) -> str:
 
 
 def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | None = None, limits: dict | None = None,
-               rotor_inertia: bool = False, coulomb_offset: bool = False, gravity=None, **unknown) -> RobotModel:
+               rotor_inertia: bool = False, coulomb_offset: bool = False, gravity=None, beyond_tip: str | None = None,
+               payload: dict | None = None, **unknown) -> RobotModel:
     """Build a :class:`~dynid_env.model.robot_model.RobotModel` from a built-in name or a URDF path.
 
     Parameters
@@ -115,6 +118,13 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
     robot : a key of :data:`BUILTIN_ROBOTS` (``"planar2"``, ``"kuka_iiwa"``,
         ``"franka_panda"``, ``"xarm6"``) or a path to a ``.urdf`` file.
     tip_link : last link of the chain (needed for branching trees).
+    beyond_tip : ``"merge"`` or ``"drop"``: what to do with links beyond ``tip_link`` (required
+        when there are any; :func:`~dynid_env.model.urdf.parse_urdf`).  Recorded in
+        ``model.metadata["beyond_tip"]`` with the links and their mass.
+    payload : a rigid body attached to the tip link: ``{"mass": kg, "com": (x, y, z) in the tip
+        link's frame (m, default 0), "inertia": (ixx, iyy, izz) or (ixx, iyy, izz, ixy, ixz, iyz)
+        about the CoM (kg m^2, default 0)}``; merged into the last link and recorded in
+        ``model.metadata["payload"]``.
     limits : overrides of the joint limits, e.g. ``{"acceleration": 4.5,
         "velocity": [5.2, 5.2]}``; keys ``lower, upper, velocity, acceleration, effort``.
         A value is a number (every joint), one number per joint, ``"unlimited"`` (inf), or a
@@ -129,7 +139,8 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
     rotor_inertia, coulomb_offset : add the per-joint ``IA`` / ``OFF`` parameters.
     gravity : gravity vector in the base frame (default ``(0, 0, -9.81)``).
     """
-    reject_unknown(unknown, "load_robot", ["tip_link", "limits", "rotor_inertia", "coulomb_offset", "gravity"])
+    reject_unknown(unknown, "load_robot", ["tip_link", "limits", "rotor_inertia", "coulomb_offset", "gravity",
+                                           "beyond_tip", "payload"])
     name = os.fspath(robot)
     # A built-in loaded by the path of its own URDF is that built-in, with the limits the URDF
     # cannot hold (planar2's 4.5 rad/s^2 acceleration) and its gear ratio.
@@ -137,6 +148,8 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
     spec = BUILTIN_ROBOTS.get(name)
     if spec is not None:
         path = builtin_urdf_path(name)
+        if tip_link is None or tip_link == spec.tip_link:
+            beyond_tip = beyond_tip or spec.beyond_tip
         tip_link = tip_link or spec.tip_link
     else:
         path = name
@@ -150,7 +163,15 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
         if spec is not None and spec.tip_link is not None and tip_link == spec.tip_link:
             # locking the fingers is part of the built-in's documented definition
             warnings.simplefilter("ignore", LockedJointWarning)
-        robot_name, chain = parse_urdf(path, tip_link=tip_link)
+        robot_name, chain = parse_urdf(path, tip_link=tip_link, beyond_tip=beyond_tip)
+    extra_meta = {}
+    last = chain[-1]
+    if last.beyond_tip:
+        extra_meta["beyond_tip"] = {"mode": last.beyond_tip_mode, "links": list(last.beyond_tip),
+                                    "mass": last.beyond_tip_mass}
+    if payload is not None:
+        body, extra_meta["payload"] = _payload_body(payload, tip_link or last.link_name)
+        last.body = last.body + body.transformed(last.tip_R, last.tip_p)
     n = len(chain)
     lim = JointLimits(
         lower=np.array([j.lower for j in chain]),
@@ -178,7 +199,7 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
         coulomb_offset=coulomb_offset,
         tip_link=tip_link,
         description=spec.description if spec else f"loaded from {path}",
-        metadata=dict(spec.metadata) if spec else {},
+        metadata={**(dict(spec.metadata) if spec else {}), **extra_meta},
         **kwargs,
     )
 
@@ -249,3 +270,38 @@ def _check_urdf_limits(chain, given: set, path) -> None:
                       "supervisor cannot check them; give them in the URDF's <limit>, or pass "
                       "limits={KIND: {JOINT: 'unlimited'}} (--limit KIND:JOINT=unlimited) to say so",
                       MissingLimitWarning, stacklevel=3)
+
+
+def _payload_body(payload, tip: str):
+    """The payload's :class:`~dynid_env.model.urdf.RigidBody` in the tip link's frame, and its record."""
+    from dynid_env.model.urdf import RigidBody
+
+    if not isinstance(payload, dict):
+        raise InputError(f"payload must be a dict with 'mass' (and 'com', 'inertia'), got {type(payload).__name__}")
+    reject_unknown({k: v for k, v in payload.items() if k not in ("mass", "com", "inertia")}, "payload",
+                   ["mass", "com", "inertia"])
+    if "mass" not in payload:
+        raise InputError("payload: expected a 'mass' (kg)")
+    mass = float(payload["mass"])
+    com = np.asarray(payload.get("com", (0.0, 0.0, 0.0)), dtype=float)
+    inertia = np.asarray(payload.get("inertia", (0.0, 0.0, 0.0)), dtype=float)
+    if not (np.isfinite(mass) and mass >= 0):
+        raise InputError(f"payload: expected a finite mass >= 0 (kg), got {payload['mass']!r}")
+    if com.shape != (3,) or not np.isfinite(com).all():
+        raise InputError(f"payload: expected 'com' as 3 finite numbers (m, in the frame of {tip!r}), got {payload.get('com')!r}")
+    if inertia.shape == (3,):
+        I = np.diag(inertia)
+    elif inertia.shape == (6,):
+        ixx, iyy, izz, ixy, ixz, iyz = inertia
+        I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    else:
+        raise InputError(f"payload: expected 'inertia' as 3 (ixx, iyy, izz) or 6 (+ ixy, ixz, iyz) numbers, "
+                         f"got {payload.get('inertia')!r}")
+    if not np.isfinite(I).all():
+        raise InputError("payload: the inertia has a non-finite value")
+    body = RigidBody(mass, com, I)
+    if not body.is_physically_consistent(tol=1e-12 * max(1.0, float(np.abs(I).max()))):
+        raise InputError(f"payload: the inertia {inertia.tolist()} about the CoM is not physically consistent "
+                         f"(negative, or a principal moment larger than the other two together)")
+    record = {"link": tip, "mass": mass, "com": com.tolist(), "inertia": [float(v) for v in inertia]}
+    return body, record

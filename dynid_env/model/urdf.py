@@ -128,6 +128,13 @@ class ChainJoint:
     effort: float = np.inf
     damping: float = 0.0
     friction: float = 0.0
+    #: last joint only: the tip link's frame in this joint's frame (rotation, origin), for payloads
+    tip_R: np.ndarray | None = None
+    tip_p: np.ndarray | None = None
+    #: last joint only: what lay beyond ``tip_link`` -- ``"merge"`` or ``"drop"``, the links, their mass (kg)
+    beyond_tip_mode: str | None = None
+    beyond_tip: tuple = ()
+    beyond_tip_mass: float = 0.0
     #: ``"velocity"`` / ``"effort"`` when a revolute or prismatic joint's URDF ``<limit>`` lacks it
     #: (the value is then inf); a zero in the URDF is kept as 0 for load_robot to refuse.
     missing_limits: tuple[str, ...] = ()
@@ -214,7 +221,19 @@ def _parse_body(link, path: str) -> RigidBody:
     return body
 
 
-def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple[str, list[ChainJoint]]:
+BEYOND_TIP = ("merge", "drop")
+
+
+def _link_mass(link) -> float:
+    mass = link.find("inertial/mass") if link is not None else None
+    try:
+        return float(mass.get("value", 0.0)) if mass is not None else 0.0
+    except ValueError:
+        return 0.0  # _parse_body names the bad number when the link is used
+
+
+def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None,
+               beyond_tip: str | None = None) -> tuple[str, list[ChainJoint]]:
     """Parse ``path`` into ``(robot_name, chain)``.
 
     Parameters
@@ -225,6 +244,12 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         not between the root and ``tip_link`` are then locked at zero and their
         links merged into the link they hang from (a :class:`LockedJointWarning`
         says which).
+    beyond_tip : ``"merge"``, ``"drop"`` or None.  What to do with links *beyond*
+        ``tip_link`` (a hand, fingers, a tool): ``"merge"`` makes them a rigid part of
+        the last link (what they weigh is then identified with it), ``"drop"`` leaves
+        them out (e.g. the data were taken without the gripper).  None with such links
+        is an error listing them and their mass: the chain ends at ``tip_link`` only
+        when the user says what lies beyond it.
 
     Raises
     ------
@@ -358,6 +383,25 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
 
     on_path = set(path_joints)
     locked: list[str] = []
+    if beyond_tip not in (None, *BEYOND_TIP):
+        raise UrdfError(f"beyond_tip must be one of {BEYOND_TIP} or None, got {beyond_tip!r}")
+    beyond: list[str] = []
+    dropped: set[str] = set()
+    if tip_link is not None:
+        queue = [tip_link]
+        for link in queue:  # grows while it is walked: the whole subtree below the tip
+            for jn in children[link]:
+                beyond.append(joints[jn].child)
+                queue.append(joints[jn].child)
+        if beyond:
+            mass = sum(_link_mass(links[b]) for b in beyond)
+            if beyond_tip is None:
+                raise UrdfError(
+                    f"{fname}: links beyond the tip {tip_link!r}: {', '.join(beyond)} ({mass:.4g} kg in all); say "
+                    f"what they are: beyond_tip='merge' (a rigid part of the last link, e.g. a mounted hand or tool) "
+                    f"or 'drop' (not on the arm when the data were taken); on the command line --beyond-tip merge|drop")
+            if beyond_tip == "drop":
+                dropped = set(children[tip_link])
 
     def own_body(link: str) -> RigidBody:
         body = _parse_body(links[link], path)
@@ -373,7 +417,7 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         below = [top]  # the off-path subtree, parents before children
         for link in below:
             for jn in children[link]:
-                if jn in on_path:
+                if jn in on_path or jn in dropped:
                     continue
                 j = joints[jn]
                 if j.kind in ("floating", "planar"):
@@ -385,7 +429,7 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         for link in reversed(below):  # children first
             body = own_body(link)
             for jn in children[link]:
-                if jn not in on_path:
+                if jn not in on_path and jn not in dropped:
                     j = joints[jn]
                     body = body + bodies.pop(j.child).transformed(j.R, j.p)
             bodies[link] = body
@@ -419,6 +463,11 @@ def parse_urdf(path: str | os.PathLike, *, tip_link: str | None = None) -> tuple
         acc_R, acc_p = np.eye(3), np.zeros(3)
     if not chain:
         raise ModelError(f"{fname}: no movable (revolute, continuous or prismatic) joint between the root {base!r} and the tip")
+    last = chain[-1]
+    last.tip_R, last.tip_p = acc_R, acc_p  # the tip link's frame (after trailing fixed joints)
+    if beyond:
+        last.beyond_tip_mode, last.beyond_tip = beyond_tip, tuple(beyond)
+        last.beyond_tip_mass = float(sum(_link_mass(links[b]) for b in beyond))
     if locked:
         warnings.warn(
             f"{fname}: joints {locked} are off the chain and are locked at 0 (their links are merged into the link they hang from)",

@@ -28,7 +28,9 @@ def test_exported_urdf_reproduces_the_parameters(name, tmp_path):
     write_urdf(robot, theta, path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LockedJointWarning)  # franka's fingers, locked as in the built-in
-        back = load_robot(str(path), tip_link=robot.tip_link)
+        # the same chain end as the robot's (franka: the fingers merged into the hand)
+        back = load_robot(str(path), tip_link=robot.tip_link,
+                          beyond_tip=(robot.metadata.get("beyond_tip") or {}).get("mode"))
     np.testing.assert_allclose(back.theta, theta, rtol=1e-12, atol=1e-14)
     q, dq, ddq = random_states(robot, 40, np.random.default_rng(0))
     ref = robot.regressor(q, dq, ddq) @ theta
