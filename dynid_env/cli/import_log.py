@@ -27,6 +27,10 @@ def register(sub) -> None:
                    help="built-in robot name or URDF path, for the unit checks and the recording's metadata "
                         "[the mapping's [metadata] robot; none: no check]")
     p.add_argument("--tip-link", default=None, help="last link of the chain, for branching URDFs")
+    p.add_argument("--beyond-tip", choices=("merge", "drop"), default=None,
+                   help="what to do with links beyond --tip-link (docs/robots.md)")
+    p.add_argument("--payload", metavar="M[,X,Y,Z[,IXX,IYY,IZZ[,IXY,IXZ,IYZ]]]", default=None,
+                   help="a rigid payload on the tip link (docs/robots.md)")
     p.add_argument("--sampling-tolerance", type=float, default=None,
                    help="accepted time-step jitter as a fraction of the step [the mapping's, else 0.5]")
     p.add_argument("--no-limit-check", action="store_true", help="do not compare the signals with the robot's limits")
@@ -50,6 +54,11 @@ def run(args: argparse.Namespace) -> int:
         rec.metadata["robot"] = robot_reference(model)
         if args.tip_link:
             rec.metadata["tip_link"] = args.tip_link
+        end = robot_options(args)
+        if end["beyond_tip"]:
+            rec.metadata["beyond_tip"] = end["beyond_tip"]
+        if end["payload"]:
+            rec.metadata["payload"] = end["payload"]
         if args.no_limit_check or mapping.get("check_limits", True) is False:
             print(f"units not checked against {robot}'s limits (--no-limit-check / check_limits = false)")
         else:
