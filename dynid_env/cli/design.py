@@ -266,6 +266,7 @@ def run(args: argparse.Namespace) -> int:
 
     from dynid_env.design.optimizer import DesignProgress, design_trajectory
     from dynid_env.model.robots import robot_reference
+    from dynid_env.design.workspace_plot import plot_workspace
     from dynid_env.trajectory.plot import plot_trajectory
 
     from dynid_env.files import check_writable, write_text
@@ -278,7 +279,7 @@ def run(args: argparse.Namespace) -> int:
     options = parse_options(args.option)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    files = ["trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"]
+    files = ["trajectory.json", "trajectory.csv", "trajectory.png", "workspace.png", "summary.json"]
     if args.random is not None:
         from dynid_env.design.optimizer import random_excitation
 
@@ -292,6 +293,7 @@ def run(args: argparse.Namespace) -> int:
         plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
                         title=f"{name}: random trajectory at {args.random:g} of the limits "
                               f"(cond {criteria['cond']:.3f})")
+        plot_workspace(robot, traj, out / "workspace.png", rate=args.rate, floor=args.floor)
         write_text(out / "summary.json", json.dumps({**meta, "criteria": criteria, "files": files}, indent=2))
         print(f"random trajectory (seed {args.seed}, {args.random:g} of the limits): cond = {criteria['cond']:.4f}, "
               f"F2 = {criteria['dopt']:.4f} (unit noise) -> {out}/")
@@ -325,6 +327,7 @@ def run(args: argparse.Namespace) -> int:
     plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
                     title=f"{name}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
                           f"F2 {best.criteria['dopt']:.3f})")
+    plot_workspace(robot, traj, out / "workspace.png", rate=args.rate, floor=args.floor)
     summary = {**result.to_dict(), "robot": name, "model": type(model).__name__, "files": files}
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=repr))
     print(f"best start {best.index}: {result.criterion.name} = {best.value:.6g}, cond = {best.criteria['cond']:.4f}, "

@@ -20,7 +20,7 @@ def test_cli_design_writes_every_output(tmp_path, capsys):
     assert rc == 0
     err = capsys.readouterr().err
     assert "start 1/2" in err and "start 2/2" in err
-    for name in ("trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"):
+    for name in ("trajectory.json", "trajectory.csv", "trajectory.png", "workspace.png", "summary.json"):
         assert (out / name).is_file()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["criterion"] == "cond_dopt" and summary["options"]["omega2"] == -70.0

@@ -43,6 +43,7 @@ def test_dynid_design_random(tmp_path, capsys):
     assert "random trajectory (seed 2, 0.6 of the limits)" in capsys.readouterr().out
     record = json.loads((out / "trajectory.json").read_text())
     assert record["metadata"]["random_fill"] == 0.6 and record["metadata"]["robot"] == "planar2"
-    assert {p.name for p in out.iterdir()} == {"trajectory.json", "trajectory.csv", "trajectory.png", "summary.json"}
+    assert {p.name for p in out.iterdir()} == {"trajectory.json", "trajectory.csv", "trajectory.png", "workspace.png",
+                                               "summary.json"}
     traj = FourierTrajectory.load_json(out / "trajectory.json")
     assert 0.6 * 0.999 <= _peak_share(traj) <= 0.6

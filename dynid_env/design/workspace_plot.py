@@ -1,0 +1,83 @@
+"""The path of the arm in space for a designed trajectory: what the joint-space plot does not show
+(does the arm swing through the table, or into itself?).
+
+:func:`plot_workspace` draws the origin of every link over one period in three views (top x-y,
+side x-z, front y-z), the end of the chain (the tip link's frame) bold, the home posture as dots,
+and the floor plane when the design had one.  ``dynid design`` writes it as ``workspace.png``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dynid_env.design.workspace import _chain, link_origins
+from dynid_env.files import atomic_write
+from dynid_env.trajectory.fourier import time_grid
+
+__all__ = ["tip_path", "plot_workspace"]
+
+
+def tip_path(model, q) -> np.ndarray:
+    """Origin of the tip link's frame (the end of the chain) in the base frame, shape (M, 3)."""
+    chain = _chain(model)
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    R = np.broadcast_to(np.eye(3), (q.shape[0], 3, 3)).copy()
+    p = np.zeros((q.shape[0], 3))
+    for i, joint in enumerate(chain.joints):
+        p = p + R @ joint.origin_p
+        R = R @ joint.origin_R
+        a = np.asarray(joint.axis, dtype=float)
+        if joint.kind == "prismatic":
+            p = p + (R @ a) * q[:, i:i + 1]
+        else:  # Rodrigues: rotation by q about the unit axis a
+            c, s = np.cos(q[:, i])[:, None, None], np.sin(q[:, i])[:, None, None]
+            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+            R = R @ (np.eye(3) + s * K + (1 - c) * (K @ K))
+    last = chain.joints[-1]
+    tip = np.zeros(3) if getattr(last, "tip_p", None) is None else np.asarray(last.tip_p, dtype=float)
+    return p + R @ tip
+
+
+def plot_workspace(model, trajectory, path, *, rate: float = 100.0, floor: float | None = None,
+                   title: str | None = None) -> Path:
+    """Write the three views of the arm's path over one period of ``trajectory`` to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chain = _chain(model)
+    t = time_grid(trajectory.period, rate)
+    q = trajectory.sample(t)[0]
+    links = link_origins(model, q).real          # (M, n, 3)
+    tip = tip_path(model, q)
+    home_links = link_origins(model, trajectory.sample(np.zeros(1))[0]).real[0]
+    home_tip = tip_path(model, trajectory.sample(np.zeros(1))[0])[0]
+    views = (("top view", 0, 1), ("side view", 0, 2), ("front view", 1, 2))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
+    names = [j.link_name for j in chain.joints]
+    for ax, (label, a, b) in zip(axes, views):
+        for i in range(links.shape[1]):
+            ax.plot(links[:, i, a], links[:, i, b], lw=0.6, alpha=0.6, label=f"origin of {names[i]}" if a == 0 and b == 1 else None)
+        ax.plot(tip[:, a], tip[:, b], "k", lw=1.6, label="tip" if a == 0 and b == 1 else None)
+        chain_home = np.vstack([np.zeros(3), home_links, home_tip])
+        ax.plot(chain_home[:, a], chain_home[:, b], "o-", color="gray", ms=3, lw=1.0,
+                label="home posture" if a == 0 and b == 1 else None)
+        if floor is not None and b == 2:
+            ax.axhline(floor, color="tab:red", ls="--", lw=1.0)
+        ax.set_xlabel("xyz"[a] + " (m)")
+        ax.set_ylabel("xyz"[b] + " (m)")
+        ax.set_title(label, fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    fig.legend(loc="center right", fontsize=7)
+    fig.suptitle(title or "the arm's path over one period" + ("" if floor is None else f" (floor at z = {floor:g} m)"),
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.86, 1))
+    path = Path(path)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, dpi=110, format="png")
+    plt.close(fig)
+    return path
