@@ -24,7 +24,7 @@ from dynid_env import paper_setup
 from dynid_env.errors import InputError
 
 __all__ = [
-    "add_robot_options", "robot_options", "parse_payload", "add_output_option", "add_noise_options", "add_seed_option",
+    "add_robot_options", "robot_options", "parse_payload", "model_of_result", "add_output_option", "add_noise_options", "add_seed_option",
     "parse_noise_level", "noise_variances", "announce_deprecated", "limit_overrides",
 ]
 
@@ -270,3 +270,25 @@ def limit_overrides(args) -> dict | None:
                 raise InputError(f"--limit {item!r}: {kind} is given twice")
             out[kind] = value
     return out
+
+
+def model_of_result(args, result, result_path):
+    """The model a result JSON identified, rebuilt as it was (robot, kind, tip link, what lies beyond
+    it, payload, friction terms), with ``-r/--robot``, ``--tip-link``, ``--beyond-tip``, ``--payload``
+    and ``--limit`` from the command line taking precedence; the parameters must match the result's."""
+    from dynid_env.identification.identify import DEFAULT_FRICTION, resolve_model
+
+    spec = result.model or {}
+    if "robot" not in spec:
+        raise InputError(f"{result_path} does not say which model it identified (no 'model' entry)")
+    recorded = spec if not args.robot else None
+    end = robot_options(args, recorded)
+    model = resolve_model(args.robot or spec["robot"], spec.get("kind", "paper"), tip_link=end["tip_link"],
+                          friction=spec.get("friction", DEFAULT_FRICTION),
+                          limits=limit_overrides(args) if hasattr(args, "limit") else None,
+                          beyond_tip=end["beyond_tip"], payload=end["payload"])
+    if list(model.param_names) != list(result.param_names):
+        where = f"-r/--robot {args.robot!r}" if args.robot else "the model"
+        raise InputError(f"the result's parameters {result.param_names} do not match those of {where}: "
+                         f"{model.param_names}")
+    return model

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from dynid_env.files import atomic_write
-from dynid_env.cli._common import add_output_option, add_robot_options, robot_options
+from dynid_env.cli._common import add_output_option, add_robot_options, model_of_result
 
 __all__ = ["register", "run", "export_result", "plot_estimates"]
 
@@ -124,7 +124,7 @@ def plot_estimates(names, estimate, std, urdf, path, *, exported=None, title: st
 
 def run(args: argparse.Namespace) -> int:
     from dynid_env.errors import InputError
-    from dynid_env.identification.identify import IdentificationResult, resolve_model
+    from dynid_env.identification.identify import IdentificationResult
     from dynid_env.model.consistency import format_consistency_report
 
     if not (args.out or args.json or args.plot):
@@ -135,14 +135,7 @@ def run(args: argparse.Namespace) -> int:
         if path:
             check_writable(path, what=what)
     result = IdentificationResult.load_json(args.result)
-    spec = result.model or {}
-    if "robot" not in spec:
-        raise InputError(f"{args.result} does not say which model it identified (no 'model' entry)")
-    robot = args.robot or spec["robot"]
-    tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
-    end = robot_options(args, spec if not args.robot else None)
-    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link, beyond_tip=end["beyond_tip"],
-                          payload=end["payload"])
+    model = model_of_result(args, result, args.result)
     done = export_result(result, model, out=args.out, plot_path=args.plot, n_check=args.samples)
     if args.json:
         print(json.dumps(done["standard_parameters"], indent=2))

@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from dynid_env.cli._common import add_output_option, add_robot_options, limit_overrides, robot_options
+from dynid_env.cli._common import add_output_option, add_robot_options, model_of_result
 
 
 def register(sub) -> None:
@@ -36,12 +36,10 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dynid_env.errors import InputError
-    from dynid_env.identification.identify import IdentificationResult, resolve_model
+    from dynid_env.identification.identify import IdentificationResult
     from dynid_env.validation.torque_validation import plot_torques, validate_model, validation_settings
     from dynid_env.experiment.recording import Recording
     from dynid_env.cli._log_options import same_file
-    from dynid_env.identification.identify import DEFAULT_FRICTION
     from dynid_env.processing.pipeline import process_recording
     from dynid_env.processing.windows import parse_window
     from dynid_env.validation.torque_validation import log_validation_settings
@@ -53,19 +51,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plots:
         check_writable(args.plots, what="--plots", folder=True)
     result = IdentificationResult.load_json(args.result)
-    spec = result.model or {}
-    if "robot" not in spec:
-        raise InputError(f"{args.result} does not say which model it identified (no 'model' entry)")
-    robot = args.robot or spec["robot"]
-    tip_link = args.tip_link or (spec.get("tip_link") if not args.robot else None)
-    end = robot_options(args, spec if not args.robot else None)
-    model = resolve_model(robot, spec.get("kind", "paper"), tip_link=tip_link,
-                          friction=spec.get("friction", DEFAULT_FRICTION), limits=limit_overrides(args),
-                          beyond_tip=end["beyond_tip"], payload=end["payload"])
-    if list(model.param_names) != list(result.param_names):
-        where = f"-r/--robot {args.robot!r}" if args.robot else "the model"
-        raise InputError(f"the result's parameters {result.param_names} do not match those of {where}: "
-                         f"{model.param_names}")
+    model = model_of_result(args, result, args.result)
     rec = Recording.load(args.recording)
     notes = []
     windows = result.extras.get("windows") or {}

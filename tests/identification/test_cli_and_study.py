@@ -128,3 +128,13 @@ def test_identify_reports_physical_consistency(files, tmp_path, capsys):
     assert main(["identify", files["ident"], "--model", "base", "--no-consistency", "-o", str(out)]) == 0
     assert "physical consistency" not in capsys.readouterr().out
     assert "consistency" not in json.loads(out.read_text())["extras"]
+
+
+def test_validate_and_export_rebuild_a_result_with_the_offset_term(files, tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["identify", files["ident"], "--model", "base", "--friction", "viscous,coulomb,offset",
+                 "--noise-var", "paper", "--no-consistency", "-o", str(out)]) == 0
+    assert main(["validate", str(out), files["val"]]) == 0
+    assert main(["export", str(out), "-o", str(tmp_path / "arm.urdf")]) == 0  # refused the OFF columns before
+    text = capsys.readouterr().out
+    assert "OFF1 = " in text and "has no URDF element" in text and (tmp_path / "arm.urdf").is_file()
