@@ -140,6 +140,14 @@ class SafetyStop(_Reasoned, DynIdError, RuntimeError):
     """The safety supervisor stopped the motion; ``reason`` (a :class:`StopReason`) says why."""
 
 
+class MissingExtraError(DynIdError, ImportError):
+    """An optional dependency of dynid-env is not installed (the message names the extra to install)."""
+
+
+class SuiteLockedError(DynIdError, RuntimeError):
+    """Another live run holds a suite output folder's lock (the message names its PID and host)."""
+
+
 # -- plugins -----------------------------------------------------------------------
 class PluginError(DynIdError, RuntimeError):
     """Base class for plugin-host problems."""

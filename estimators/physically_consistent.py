@@ -60,7 +60,8 @@ import warnings
 
 import numpy as np
 
-from dynid_env.errors import ConvergenceError, DynIdError, InfeasibleError, InputError, RankDeficientError
+from dynid_env.errors import (ConvergenceError, InfeasibleError, InputError, MissingExtraError,
+                              RankDeficientError)
 from dynid_env.plugins.estimator import Estimator
 
 from dynid_env.estimators._weighted_lstsq import check_enough_rows, whiten
@@ -73,10 +74,6 @@ _INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 _NAME = re.compile(r"^(XX|XY|XZ|YY|YZ|ZZ|MX|MY|MZ|M|FV|FC|IA)(\d+)$")
 # Upper triangle of the 4x4 pseudo-inertia: (row, column) pairs.
 _UPPER = [(i, j) for i in range(4) for j in range(i, 4)]
-
-
-class MissingExtraError(DynIdError, ImportError):
-    """An optional dependency of dynid-env is not installed (the message names the extra)."""
 
 
 def _import_cvxpy():

@@ -48,12 +48,13 @@ def register(sub) -> None:
 def dask_client(scheduler: str | None, workers: int | None):
     """A ``distributed.Client`` on ``scheduler``, or on a new ``LocalCluster`` of ``workers``
     single-threaded worker processes listening on loopback only; closed on exit."""
-    from dynid_env.errors import InputError
+    from dynid_env.errors import InputError, MissingExtraError
 
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:
-        raise InputError("--executor dask needs Dask's distributed scheduler: pip install 'dynid-env[dask]'") from exc
+        raise MissingExtraError("--executor dask needs Dask's distributed scheduler, which is optional: "
+                                "pip install 'dynid-env[dask]'") from exc
     if scheduler:
         try:
             client = Client(scheduler, timeout="20s")

@@ -18,7 +18,7 @@ import socket
 import time
 from pathlib import Path
 
-from dynid_env.errors import DynIdError
+from dynid_env.errors import SuiteLockedError
 
 try:  # POSIX
     import fcntl
@@ -28,10 +28,6 @@ except ImportError:  # pragma: no cover - Windows
 __all__ = ["LOCK_NAME", "SuiteLockedError", "SuiteLock"]
 
 LOCK_NAME = "suite.lock"
-
-
-class SuiteLockedError(DynIdError, RuntimeError):
-    """Another live run holds the output folder's lock."""
 
 
 def _pid_alive(pid: int) -> bool:
