@@ -14,7 +14,7 @@ from __future__ import annotations
 import pluggy
 
 __all__ = ["PROJECT_NAME", "ENTRY_POINT_GROUP", "hookspec", "hookimpl", "dynid_add_criteria",
-    "dynid_add_estimators", "dynid_add_backends"]
+    "dynid_add_estimators", "dynid_add_backends", "dynid_add_workspace_constraints"]
 
 PROJECT_NAME = "dynid"
 ENTRY_POINT_GROUP = "dynid"
@@ -47,4 +47,15 @@ def dynid_add_backends() -> list:
 
     Each class has a unique string attribute ``name`` (e.g. ``"pybullet"``)
     and follows :class:`dynid_env.plugins.backend.Backend`.
+    """
+
+
+@hookspec
+def dynid_add_workspace_constraints() -> list:
+    """Return workspace-constraint classes for the excitation design to register.
+
+    Each class has a unique string attribute ``name`` (e.g. ``"floor"``, the name after
+    ``dynid design --constraint``) and follows
+    :class:`dynid_env.plugins.workspace.WorkspaceConstraint`: clearances in metres, >= 0 allowed,
+    complex-safe in ``q``.
     """

@@ -113,8 +113,14 @@ class PluginHost:
         """Registry of backend classes (hook ``dynid_add_backends``)."""
         return self._registry("backends")
 
+    @property
+    def workspace_constraints(self) -> Registry:
+        """Registry of workspace-constraint classes (hook ``dynid_add_workspace_constraints``)."""
+        return self._registry("workspace_constraints")
+
     def registry(self, kind: str) -> Registry:
-        """Registry by attribute name: ``"criteria"``, ``"estimators"`` or ``"backends"``."""
+        """Registry by attribute name: ``"criteria"``, ``"estimators"``, ``"backends"`` or
+        ``"workspace_constraints"``."""
         if kind not in KINDS:
             raise InputError(f"expected one of {', '.join(KINDS)}, got {kind!r}")
         return self._registry(kind)

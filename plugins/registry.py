@@ -1,7 +1,7 @@
 """Plugin registries: what the plugin host found, by name, with provenance and failures.
 
 This module holds the records and the lookup side -- :class:`Registry` (one per kind: criteria,
-estimators, backends), :class:`PluginInfo`, :class:`PluginFailure`, :class:`SkippedPlugin`, the
+estimators, backends, workspace constraints), :class:`PluginInfo`, :class:`PluginFailure`, :class:`SkippedPlugin`, the
 "did you mean" and duplicate messages -- and the process-wide default host (:func:`get_host`).
 Discovery (entry points, autoload, pluggy) is :mod:`dynid_env.plugins.host`; its public names
 (:class:`~dynid_env.plugins.host.PluginHost`, :func:`~dynid_env.plugins.host.autoload_enabled`)
@@ -46,6 +46,7 @@ KINDS: dict[str, tuple[str, str]] = {
     "criteria": ("criterion", "dynid_add_criteria"),
     "estimators": ("estimator", "dynid_add_estimators"),
     "backends": ("backend", "dynid_add_backends"),
+    "workspace_constraints": ("workspace constraint", "dynid_add_workspace_constraints"),
 }
 
 #: names defined in :mod:`dynid_env.plugins.host`, importable from here as before the split

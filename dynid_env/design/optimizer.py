@@ -72,7 +72,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
                       shortlist_iterations: int = 20, finalists: int = 1, progress=None,
                       progress_interval: float | None = None, limit_rows: str = "auto", floor=None, host=None,
-                      initial=None,
+                      initial=None, workspace=None,
                       **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint and torque limits.
 
@@ -129,6 +129,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     floor : None, float or :class:`~dynid_env.design.workspace.FloorPlane`
         Keep every link origin above this plane (a float: the height of a horizontal plane in
         the base frame, m) on the fine grid, with a between-samples allowance.
+    workspace : None or list of workspace constraints
+        More of them (:func:`~dynid_env.design.workspace.resolve_workspace`: instances such as
+        :class:`~dynid_env.design.collision.MinDistance`, registered names, ``(name, options)``).
     limit_rows : "auto", "peaks" or "samples"
         How the kinematic limits reach SLSQP: one constraint per local peak of each signal, or
         an active set of fine-grid sample rows (see :func:`resolve_limit_rows`; "auto": samples
@@ -162,7 +165,8 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     if progress_interval is not None and not float(progress_interval) > 0:
         raise InputError(f"expected progress_interval > 0 seconds or None, got {progress_interval!r}")
     problem = build_problem(model, limits, n_harmonics=n_harmonics, period=period, rate=rate, Sigma=Sigma,
-                            q_home=q_home, torque_fraction=torque_fraction, theta=theta, floor=floor)
+                            q_home=q_home, torque_fraction=torque_fraction, theta=theta, floor=floor,
+                            workspace=workspace, host=host)
     sigma_for = problem.Sigma if crit.needs_sigma else None
     form = crit.formulation(Sigma=sigma_for)
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
@@ -202,15 +206,17 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                 "sign_eps": list(sign_eps), "maxiter": maxiter, "ftol": ftol,
                 "limit_rows": resolve_limit_rows(limit_rows, problem),
                 "param_names": list(getattr(model, "param_names", [])),
-                "sigma": None if problem.Sigma is None else _sigma_summary(problem)}
+                "sigma": None if problem.Sigma is None else _sigma_summary(problem),
+                "workspace": [ws.constraint.describe() for ws in problem.workspace]}
     return DesignResult(criterion=crit, starts=results, settings=settings,
                         wall_time=time.perf_counter() - t_all, best_index=best.index)
 
 
 def build_problem(model, limits, *, n_harmonics=5, period=20.0, rate=100.0, Sigma=None, q_home="mid",
-                  torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None, floor=None) -> DesignProblem:
-    """The :class:`DesignProblem` of a setting, torque limits and a floor plane included (both
-    checked at ``q_home``)."""
+                  torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None, floor=None, workspace=None,
+                  host=None) -> DesignProblem:
+    """The :class:`DesignProblem` of a setting, torque limits and workspace constraints (a floor plane,
+    distances, plugins) included (all checked at ``q_home``)."""
     limits = TrajectoryLimits.from_model(limits)
     if limits.n_dof != int(model.n_dof):
         raise InputError(f"expected limits for {model.n_dof} joints, got {limits.n_dof}")
@@ -219,11 +225,10 @@ def build_problem(model, limits, *, n_harmonics=5, period=20.0, rate=100.0, Sigm
                             q_home=q_home, torque=torque)
     if torque is not None:
         torque.check_home(problem.q_home, joint_names(model))
-    if floor is not None:
-        from dynid_env.design.workspace import FloorConstraint, FloorPlane
+    if floor is not None or workspace:
+        from dynid_env.design.workspace import ClearanceRows, resolve_workspace
 
-        plane = floor if isinstance(floor, FloorPlane) else FloorPlane(height=float(floor))
-        problem.workspace = FloorConstraint(problem, plane)
+        problem.workspace = [ClearanceRows(problem, c) for c in resolve_workspace(workspace, floor=floor, host=host)]
     return problem
 
 
@@ -312,7 +317,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     trows = None
     if torque and problem.torque is not None and problem.torque.joints.size:
         trows = TorquePeaks(problem, problem.torque)
-    wrows = problem.workspace if torque and problem.workspace is not None and problem.workspace.links.size else None
+    wrows = [w for w in problem.workspace if w.links.size] if torque else []
     if samples:
         bounds = [(None, None)] * problem.n_z + list(form.aux_bounds())
     else:
@@ -341,8 +346,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
                 cons = [{"type": "ineq", "fun": rows.fun, "jac": rows.jac}]
             if use_t:
                 cons.append({"type": "ineq", "fun": trows.fun, "jac": trows.jac})
-            if wrows is not None:
-                cons.append({"type": "ineq", "fun": wrows.fun, "jac": wrows.jac})
+            cons += [{"type": "ineq", "fun": w.fun, "jac": w.jac} for w in wrows]
             if n_con:
                 cons.append({"type": "ineq", "fun": ev.constraints, "jac": ev.constraints_jac})
             callback = None
@@ -363,8 +367,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             viol = rows.max_violation(z)
             viol_t = trows.max_violation(z, sign_eps=eps) if trows is not None else -1.0
             torque_short = viol_t > 1e-8 and not use_t
-            if wrows is not None:
-                viol_t = max(viol_t, wrows.max_violation(z))
+            viol_t = max([viol_t] + [w.max_violation(z) for w in wrows])
             _log.debug("eps=%g stride=%d rows=%d+%d nit=%d f=%.6g viol=%.2e torque %.2e %s", eps, stride,
                        rows.n_rows, trows.n_rows if use_t else 0, res.nit, res.fun / ev.scale, viol, viol_t,
                        res.message)
@@ -395,7 +398,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success, "nonfinite": ev.nonfinite,
             "active_rows": int(rows.n_rows + (trows.n_rows if trows is not None else 0)
-                               + (wrows.n_rows if wrows is not None else 0))}
+                               + sum(w.n_rows for w in wrows))}
 
 
 #: torque rows join a stage once the largest torque exceeds this share of its bound
@@ -461,13 +464,10 @@ def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra
         torque = {"fraction": tl.fraction, "peak": tau.tolist(),
                   "relative": [float(t / e) if math.isfinite(e) else None for t, e in zip(tau, effort)]}
         feasible = feasible and bool(np.all(tau[tl.joints] <= tl.bound[tl.joints] * (1 + 1e-6)))
-    workspace = None
-    if problem.workspace is not None:
-        ws = problem.workspace
-        depth = ws.worst(z)
-        workspace = {"floor_height": ws.height, "floor_normal": ws.normal.tolist(),
-                     "clearance": None if not np.isfinite(depth) else -depth}
-        feasible = feasible and not depth > 1e-9
+    from dynid_env.design.workspace import workspace_report
+
+    workspace, clear = workspace_report(problem, z)
+    feasible = feasible and clear
     return DesignStart(index=index, seed=seed, trajectory=traj, z=z, value=value, criteria=values,
                        constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
                        boundary_residual=traj.boundary_residual(q_home=problem.q_home), feasible=bool(feasible),

@@ -100,8 +100,8 @@ class DesignProblem:
         self.stride = 1
         self.weight = 1.0
         self.torque = torque
-        #: workspace constraint (:class:`~dynid_env.design.workspace.FloorConstraint`) or None
-        self.workspace = None
+        #: workspace constraints, each :class:`~dynid_env.design.workspace.ClearanceRows` (floor, distances, plugins)
+        self.workspace = []
 
     def view(self, stride: int) -> "DesignProblem":
         """The same problem on every ``stride``-th grid sample, rows weighted by ``sqrt(stride)``.

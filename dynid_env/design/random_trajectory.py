@@ -14,7 +14,7 @@ __all__ = ["random_excitation"]
 
 def random_excitation(model, *, limits=None, n_harmonics: int = 5, period: float = 20.0, rate: float = 100.0,
                       fill: float = 0.8, seed: int = 0, q_home="mid", torque_fraction=DEFAULT_TORQUE_FRACTION,
-                      theta=None, floor=None):
+                      theta=None, floor=None, workspace=None, host=None):
     """A random, not optimised, trajectory of the same family: for measuring the noise (paper 4.2).
 
     A seeded random direction of the Fourier coefficients (at rest at ``q_home`` at t0 and T,
@@ -22,7 +22,8 @@ def random_excitation(model, *, limits=None, n_harmonics: int = 5, period: float
     :func:`~dynid_env.design.optimizer.design_trajectory`) scaled so that its largest signal
     reaches ``fill`` of its room to the limit -- at every instant, as
     :meth:`DesignProblem.certified_scale` bounds it -- and, with effort limits, its torques stay
-    within ``torque_fraction`` of them (and its link origins above ``floor``, if given).  Returns ``(trajectory, criteria)``: a
+    within ``torque_fraction`` of them (and its workspace constraints -- ``floor``, ``workspace`` as in
+    :func:`~dynid_env.design.optimizer.design_trajectory` -- kept, if given).  Returns ``(trajectory, criteria)``: a
     :class:`~dynid_env.trajectory.fourier.FourierTrajectory` and every Table 1
     criterion at it (on the ``rate`` grid, unit noise).
     """
@@ -32,9 +33,9 @@ def random_excitation(model, *, limits=None, n_harmonics: int = 5, period: float
         raise InputError(f"fill must be in (0, 1] (a share of the limits), got {fill}")
     problem = build_problem(model, limits if limits is not None else model.limits, n_harmonics=n_harmonics,
                             period=period, rate=rate, q_home=q_home, torque_fraction=torque_fraction, theta=theta,
-                            floor=floor)
+                            floor=floor, workspace=workspace, host=host)
     d, s = random_direction(problem, np.random.default_rng(int(seed)), problem.certified_scale)
     z = d * s * float(fill)
-    if problem.torque is not None or problem.workspace is not None:
+    if problem.torque is not None or problem.workspace:
         z = z * feasible_scale(problem, z, certified=True, upto=1.0) * (1.0 - 1e-12)
     return problem.trajectory(z), evaluate_all_criteria(problem.observation_matrix(z, sign_eps=0.0))

@@ -74,9 +74,10 @@ class DesignStart:
     torque : dict or None
         With torque limits: ``fraction``, ``peak`` (max |tau| per joint on the fine grid, exact
         model, N*m), ``relative`` (peak / effort limit per joint, None where unlimited).
-    workspace : dict or None
-        With a floor plane: its ``floor_height``, ``floor_normal`` and the smallest ``clearance``
-        (m) of a link origin above it on the fine grid.
+    workspace : list of dict or None
+        With workspace constraints: per constraint its record (``name`` and options, e.g. the
+        floor's ``height`` and ``normal``), the smallest ``clearance`` (m, >= 0 kept) on the fine
+        grid and ``clearances`` per signal (link origin, pair).
     """
 
     index: int
@@ -97,7 +98,7 @@ class DesignStart:
     success: bool
     active_rows: int = 0
     torque: dict | None = None
-    workspace: dict | None = None
+    workspace: list | None = None
 
     def to_dict(self) -> dict:
         return {

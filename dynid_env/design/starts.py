@@ -33,12 +33,12 @@ def grid_view(problem: DesignProblem, stride: int) -> DesignProblem:
 
 
 def torque_ok(problem: DesignProblem, z, *, certified: bool) -> bool:
-    """Torques of ``z`` within their bound on the fine grid (exact model) and the link origins above
-    the floor plane, if any; ``certified`` adds the between-samples allowances
-    (:meth:`~dynid_env.design.torque.TorqueLimit.worst`, :meth:`FloorConstraint.worst`)."""
-    ws = problem.workspace
-    if ws is not None and ws.worst(z, between=certified) > (0.0 if certified else 1e-12):
-        return False
+    """Torques of ``z`` within their bound on the fine grid (exact model) and
+    the workspace constraints' clearances >= 0, if any; ``certified`` adds the between-samples
+    allowances (:meth:`~dynid_env.design.torque.TorqueLimit.worst`, :meth:`ClearanceRows.worst`)."""
+    for ws in problem.workspace:
+        if ws.worst(z, between=certified) > (0.0 if certified else 1e-12):
+            return False
     tl = problem.torque
     if tl is None or tl.joints.size == 0:
         return True
@@ -102,7 +102,7 @@ def random_start(problem: DesignProblem, rng, start_scale) -> np.ndarray:
     lo, hi = start_scale
     d, s = random_direction(problem, rng, problem.max_feasible_scale)
     z = d * s * rng.uniform(lo, hi)
-    if (problem.torque is not None or problem.workspace is not None) and not torque_ok(problem, z, certified=False):
+    if (problem.torque is not None or problem.workspace) and not torque_ok(problem, z, certified=False):
         z = z * feasible_scale(problem, z, upto=1.0) * (1.0 - 1e-9)
     return z
 
