@@ -11,6 +11,7 @@ import sys
 from dynid_env import paper_setup
 from dynid_env.cli._common import (add_noise_options, add_output_option, add_robot_options, add_seed_option,
                                    limit_overrides, noise_variances, robot_options)
+from dynid_env.cli._workspace_options import add_workspace_options
 
 EPILOG = f"""\
 examples:
@@ -21,6 +22,8 @@ examples:
   dynid design -r kuka_iiwa --criterion dopt --period 10 --rate 20 --acceleration-limit 5 --starts 1
   dynid design -r franka_panda -c dopt -T 10 --rate 20 --acceleration-limit 5 --home mid --torque-fraction 0.8
   dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --acceleration-limit 5 --floor 0.1
+  dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --min-distance lbr_iiwa_link_7:lbr_iiwa_link_2:0.3
+  dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --spheres spheres.toml --constraint floor:height=0.1
   dynid design -r franka_panda --random 0.8 -T 10 --rate 20 --acceleration-limit 5 --upper=,,,-0.2,,,
   dynid design -r franka_panda -c dopt --position-limit=2:2.5,1.5,2,-3:-0.2,2,0:3.5,2 --home=0,0,0,-1.6,0,1.7,0
   (values starting with '-' need the --option=VALUE form)
@@ -79,6 +82,7 @@ def register(sub) -> None:
     p.add_argument("--floor", metavar="HEIGHT", type=float, default=None,
                    help="keep every link origin above the horizontal plane z = HEIGHT (m, base frame), e.g. a "
                         "table or the mounting plate [no floor constraint]")
+    add_workspace_options(p)
     p.add_argument("--torque-fraction", metavar="F", default=None,
                    help="keep the nominal model's torques (friction included) within F (0-1] of each joint's "
                         "effort limit; 'none' = no torque limit [0.8; planar2: none, as in the paper]")
@@ -273,6 +277,9 @@ def run(args: argparse.Namespace) -> int:
 
     check_writable(args.out, what="-o/--out", folder=True)  # before the optimisation (issue 14 §2)
     robot, model, limits, sigma = build_setting(args)
+    from dynid_env.cli._workspace_options import workspace_constraints
+
+    workspace = workspace_constraints(args, robot)
     name = args.robot or paper_setup.ROBOT
     home = _home(args.home, robot.n_dof)
     torque_fraction = _torque_fraction(args.torque_fraction, paper_setup.is_paper_robot(name))
@@ -285,15 +292,16 @@ def run(args: argparse.Namespace) -> int:
 
         traj, criteria = random_excitation(model, limits=limits, n_harmonics=args.harmonics, period=args.period,
                                            rate=args.rate, fill=args.random, seed=args.seed, q_home=home,
-                                           torque_fraction=torque_fraction, floor=args.floor)
+                                           torque_fraction=torque_fraction, floor=args.floor, workspace=workspace)
         meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
-                "criterion": None, "random_fill": args.random, "seed": args.seed}
+                "criterion": None, "random_fill": args.random, "seed": args.seed,
+                "workspace": _workspace_records(args.floor, workspace)}
         traj.save_json(out / "trajectory.json", limits=limits, criteria=criteria, metadata=meta)
         traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
         plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
                         title=f"{name}: random trajectory at {args.random:g} of the limits "
                               f"(cond {criteria['cond']:.3f})")
-        plot_workspace(robot, traj, out / "workspace.png", rate=args.rate, floor=args.floor)
+        plot_workspace(robot, traj, out / "workspace.png", rate=args.rate, floor=args.floor, constraints=workspace)
         write_text(out / "summary.json", json.dumps({**meta, "criteria": criteria, "files": files}, indent=2))
         print(f"random trajectory (seed {args.seed}, {args.random:g} of the limits): cond = {criteria['cond']:.4f}, "
               f"F2 = {criteria['dopt']:.4f} (unit noise) -> {out}/")
@@ -315,22 +323,29 @@ def run(args: argparse.Namespace) -> int:
     result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, q_home=home, torque_fraction=torque_fraction,
-                               floor=args.floor,
+                               floor=args.floor, workspace=workspace,
                                progress=progress, progress_interval=PROGRESS_INTERVAL)
     best = result.best
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
             "criterion": result.criterion.name,
-            "options": result.criterion.options, "seed": args.seed, "start": best.index}
+            "options": result.criterion.options, "seed": args.seed, "start": best.index,
+            "workspace": result.settings["workspace"]}
     traj = result.trajectory
     traj.save_json(out / "trajectory.json", limits=limits, criteria=best.criteria, metadata=meta)
     traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
     plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
                     title=f"{name}: {result.criterion.name} optimum (cond {best.criteria['cond']:.3f}, "
                           f"F2 {best.criteria['dopt']:.3f})")
-    plot_workspace(robot, traj, out / "workspace.png", rate=args.rate, floor=args.floor)
+    plot_workspace(robot, traj, out / "workspace.png", rate=args.rate, floor=args.floor, constraints=workspace)
     summary = {**result.to_dict(), "robot": name, "model": type(model).__name__, "files": files}
     write_text(out / "summary.json", json.dumps(summary, indent=2, default=repr))
     print(f"best start {best.index}: {result.criterion.name} = {best.value:.6g}, cond = {best.criteria['cond']:.4f}, "
           f"F2 = {best.criteria['dopt']:.4f}, limit margin {best.grid['max_violation']:.1e} violation; "
           f"{len(result.starts)} start(s) in {result.wall_time:.1f}s -> {out}/")
     return 0
+
+
+def _workspace_records(floor, workspace) -> list:
+    from dynid_env.design.workspace import resolve_workspace
+
+    return [c.describe() for c in resolve_workspace(workspace, floor=floor)]

@@ -3,7 +3,9 @@
 
 :func:`plot_workspace` draws the origin of every link over one period in three views (top x-y,
 side x-z, front y-z), the end of the chain (the tip link's frame) bold, the home posture as dots,
-and the floor plane when the design had one.  ``dynid design`` writes it as ``workspace.png``.
+and the floor plane when the design had one; with other workspace constraints (distances between
+links, plugins) a fourth panel draws each of their clearances over time.  ``dynid design`` writes
+it as ``workspace.png``.
 """
 
 from __future__ import annotations
@@ -41,8 +43,9 @@ def tip_path(model, q) -> np.ndarray:
 
 
 def plot_workspace(model, trajectory, path, *, rate: float = 100.0, floor: float | None = None,
-                   title: str | None = None) -> Path:
-    """Write the three views of the arm's path over one period of ``trajectory`` to ``path`` (PNG)."""
+                   title: str | None = None, constraints=()) -> Path:
+    """Write the three views of the arm's path over one period of ``trajectory`` to ``path`` (PNG);
+    ``constraints`` (workspace constraints bound to ``model``): their clearances over time too."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -56,7 +59,8 @@ def plot_workspace(model, trajectory, path, *, rate: float = 100.0, floor: float
     home_links = link_origins(model, trajectory.sample(np.zeros(1))[0]).real[0]
     home_tip = tip_path(model, trajectory.sample(np.zeros(1))[0])[0]
     views = (("top view", 0, 1), ("side view", 0, 2), ("front view", 1, 2))
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
+    constraints = list(constraints or ())
+    fig, axes = plt.subplots(1, 3 + bool(constraints), figsize=(13 + 4 * bool(constraints), 4.2))
     names = [j.link_name for j in chain.joints]
     for ax, (label, a, b) in zip(axes, views):
         for i in range(links.shape[1]):
@@ -72,7 +76,19 @@ def plot_workspace(model, trajectory, path, *, rate: float = 100.0, floor: float
         ax.set_title(label, fontsize=9)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-    fig.legend(loc="center right", fontsize=7)
+    if constraints:
+        ax = axes[3]
+        for c in constraints:
+            c.bind(model)
+            for label, values in zip(c.labels, np.asarray(c.clearance(q)).T):
+                ax.plot(t, values, lw=0.9, label=label[:60])
+        ax.axhline(0.0, color="tab:red", ls="--", lw=1.0)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("clearance (m), >= 0 kept")
+        ax.set_title("workspace constraints", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc="best")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="center right", fontsize=7)
     fig.suptitle(title or "the arm's path over one period" + ("" if floor is None else f" (floor at z = {floor:g} m)"),
                  fontsize=10)
     fig.tight_layout(rect=(0, 0, 0.86, 1))
