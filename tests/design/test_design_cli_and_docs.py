@@ -90,7 +90,7 @@ def test_cli_design_franka_around_its_home_within_its_torques(tmp_path, capsys):
     assert summary["settings"]["limits"]["upper"][3] == -0.2 and summary["settings"]["torque_fraction"] == 0.5
     start = summary["starts"][summary["best_index"]]
     assert start["feasible"] and max(start["torque"]["relative"]) <= 0.5 * (1 + 1e-6)
-    assert start["workspace"]["floor_height"] == -0.5 and start["workspace"]["clearance"] > 0
+    assert start["workspace"][0]["height"] == -0.5 and start["workspace"][0]["clearance"] > 0
     traj = FourierTrajectory.load_json(out / "trajectory.json")
     np.testing.assert_allclose(traj.sample(np.array([0.0]))[0][0], [float(v) for v in home.split(",")], atol=1e-12)
     robot = load_robot("franka_panda")

@@ -138,7 +138,8 @@ def test_floor_plane_keeps_every_link_origin_above_it():
     s = design_trajectory(base, "dopt", floor=0.1, **kw).best
     heights = link_origins(robot, s.trajectory.sample(dense)[0])[..., 2]
     assert heights.min() >= 0.1 and s.feasible
-    assert s.workspace["floor_height"] == 0.1 and s.workspace["clearance"] >= 0.0
+    (floor,) = s.workspace
+    assert floor["name"] == "floor" and floor["height"] == 0.1 and floor["clearance"] >= 0.0
     with pytest.raises(InfeasibleError, match=r"origin of link 1 \('lbr_iiwa_link_1'\) at the home posture is "
                                               r"0.3425 m below the floor plane"):
         design_trajectory(base, "dopt", floor=0.5, **kw)
