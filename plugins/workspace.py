@@ -47,14 +47,16 @@ class WorkspaceConstraint:
     ----------
     ``c = Cls(**options)`` checks the options; ``c.bind(model)`` is called once with the robot
     model (an object with the chain, e.g. :class:`~dynid_env.model.robot_model.RobotModel`) and
-    checks what depends on it (link names), raising :class:`~dynid_env.errors.InputError`;
-    then ``c.clearance(q)`` is called many times, with real and complex ``q``.
+    checks what depends on it (link names), raising :class:`~dynid_env.errors.InputError`
+    (the design binds an instance only if it is not bound yet); then ``c.clearance(q)`` is called many times, with real and complex ``q``.
     """
 
     name: ClassVar[str] = ""
     aliases: ClassVar[tuple] = ()
     defaults: ClassVar[dict] = {}
     summary: ClassVar[str] = ""
+    #: the robot model after :meth:`bind` (None before)
+    model = None
 
     def __init__(self, **options: Any) -> None:
         unknown = [k for k in options if k not in self.defaults]

@@ -77,10 +77,16 @@ def _pair(text: str):
 
 
 def workspace_constraints(args, robot, host=None) -> list:
-    """The constraint instances of ``--spheres``/``--min-distance`` and ``--constraint``, bound to ``robot``."""
+    """The constraint instances of ``--floor``, ``--spheres``/``--min-distance`` and ``--constraint``, bound to
+    ``robot`` (not to the parameter model, which for planar2's paper model has no chain)."""
     from dynid_env.errors import InputError, PluginError, UnknownOptionError
 
     out = []
+    if args.floor is not None:
+        from dynid_env.design.workspace import Floor
+
+        out.append(Floor(height=args.floor))
+        out[-1].bind(robot)
     if args.spheres or args.min_distance:
         from dynid_env.design.collision import MinDistance, read_spheres
 

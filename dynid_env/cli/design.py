@@ -292,10 +292,10 @@ def run(args: argparse.Namespace) -> int:
 
         traj, criteria = random_excitation(model, limits=limits, n_harmonics=args.harmonics, period=args.period,
                                            rate=args.rate, fill=args.random, seed=args.seed, q_home=home,
-                                           torque_fraction=torque_fraction, floor=args.floor, workspace=workspace)
+                                           torque_fraction=torque_fraction, workspace=workspace)
         meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
                 "criterion": None, "random_fill": args.random, "seed": args.seed,
-                "workspace": _workspace_records(args.floor, workspace)}
+                "workspace": [c.describe() for c in workspace]}
         traj.save_json(out / "trajectory.json", limits=limits, criteria=criteria, metadata=meta)
         traj.save_csv(out / "trajectory.csv", rate=args.csv_rate or args.rate)
         plot_trajectory(traj, limits, out / "trajectory.png", rate=args.rate,
@@ -323,7 +323,7 @@ def run(args: argparse.Namespace) -> int:
     result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, q_home=home, torque_fraction=torque_fraction,
-                               floor=args.floor, workspace=workspace,
+                               workspace=workspace,
                                progress=progress, progress_interval=PROGRESS_INTERVAL)
     best = result.best
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,
@@ -344,8 +344,3 @@ def run(args: argparse.Namespace) -> int:
           f"{len(result.starts)} start(s) in {result.wall_time:.1f}s -> {out}/")
     return 0
 
-
-def _workspace_records(floor, workspace) -> list:
-    from dynid_env.design.workspace import resolve_workspace
-
-    return [c.describe() for c in resolve_workspace(workspace, floor=floor)]

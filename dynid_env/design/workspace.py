@@ -153,11 +153,15 @@ class ClearanceRows:
     ``jac(v)`` (``v = [z, aux]``), ``max_violation(z)``, ``worst(z, between=)`` (the largest
     violation on the fine grid in m, <= 0 clear) and ``describe(z)`` (for summary.json).
     Raises :class:`InfeasibleError` when the home posture already violates the constraint.
+    The constraint is bound to ``problem.model`` unless it is bound already.
     """
 
     def __init__(self, problem, constraint: WorkspaceConstraint, n_peaks: int | None = None):
         self.problem, self.constraint = problem, constraint
-        constraint.bind(problem.model)
+        if getattr(constraint, "model", None) is None:
+            # an instance already bound keeps its robot: the paper's planar2 model has no chain of
+            # its own, so `dynid design` binds the constraints to the robot it loaded
+            constraint.bind(problem.model)
         self.n_peaks = int(n_peaks or 2 * problem.n_harmonics)
         c0 = self._clearance(np.array([problem.q_home]))[0]
         for k in np.flatnonzero(c0 < 0)[:1]:

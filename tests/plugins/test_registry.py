@@ -393,7 +393,7 @@ def test_installed_entry_points_are_the_declared_builtins():
     eps = {ep.name: ep.value for ep in importlib.metadata.entry_points(group="dynid")
            if ep.dist is not None and ep.dist.name == "dynid-env"}
     assert eps == {"criteria": "dynid_env.criteria._plugin", "estimators": "dynid_env.estimators._plugin",
-                   "backends": "dynid_env.backends._plugin"}
+                   "backends": "dynid_env.backends._plugin", "workspace": "dynid_env.design._plugin"}
 
 
 # -- aliases --------------------------------------------------------------------------------
