@@ -156,3 +156,16 @@ def test_the_sphere_file(tmp_path, iiwa5):
     path.write_text('[[pair]]\na = "x"\nc = "y"\n')
     with pytest.raises(InputError, match=r"\[\[pair\]\] 1 of spheres.toml with keys a, b and distance"):
         read_spheres(path)
+
+
+def test_the_docs_sphere_file():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "examples" / "iiwa_spheres.toml"
+    c = MinDistance(**read_spheres(path))
+    robot = load_robot("kuka_iiwa")
+    c.bind(robot)
+    home = np.zeros((1, 7))
+    assert c.labels == ["the pair 'flange' on 'lbr_iiwa_link_7'-'shoulder' on 'lbr_iiwa_link_2'",
+                        "the pair 'flange' on 'lbr_iiwa_link_7'-'base'"]
+    assert np.all(c.clearance(home) > 0)                       # the arm upright clears both pairs
