@@ -23,7 +23,7 @@ examples:
   dynid design -r franka_panda -c dopt -T 10 --rate 20 --acceleration-limit 5 --home mid --torque-fraction 0.8
   dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --acceleration-limit 5 --floor 0.1
   dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --min-distance lbr_iiwa_link_7:lbr_iiwa_link_2:0.3
-  dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --spheres spheres.toml --constraint floor:height=0.1
+  dynid design -r kuka_iiwa -c dopt -T 10 --rate 20 --spheres docs/examples/iiwa_spheres.toml --constraint floor:height=0.1
   dynid design -r franka_panda --random 0.8 -T 10 --rate 20 --acceleration-limit 5 --upper=,,,-0.2,,,
   dynid design -r franka_panda -c dopt --position-limit=2:2.5,1.5,2,-3:-0.2,2,0:3.5,2 --home=0,0,0,-1.6,0,1.7,0
   (values starting with '-' need the --option=VALUE form)

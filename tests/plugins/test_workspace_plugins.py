@@ -76,15 +76,24 @@ def test_the_cli_takes_a_plugin_constraint(planar2, tmp_path, monkeypatch, capsy
     host.register(_Plugin(), "acme-wall")
     monkeypatch.setattr(registry, "_default_host", host)
     out = tmp_path / "d"
+    spheres = tmp_path / "s.toml"
+    spheres.write_text('[[sphere]]\nname = "elbow"\nlink = "link2"\ncentre = [0.05, 0, 0]\nradius = 0.02\n\n'
+                       '[[pair]]\na = "elbow"\nb = "link1"\ndistance = 0.01\n')
+    # planar2's paper model has no chain: the CLI binds the constraints to the robot
     rc = main(["design", "-r", "planar2", "-c", "dopt", "-N", "3", "-T", "6", "--rate", "10", "--starts", "1",
-               "--home", "zero", "--constraint", "wall:x_max=0.1", "-o", str(out)])
+               "--home", "zero", "--floor", "-1", "--spheres", str(spheres), "--min-distance", "link2:base:0.05",
+               "--constraint", "wall:x_max=0.1", "-o", str(out)])
     assert rc == 0
     import json
 
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["settings"]["workspace"] == [{"name": "wall", "x_max": 0.1}]
+    floor, pairs, wall = summary["settings"]["workspace"]
+    assert floor == {"name": "floor", "height": -1.0, "normal": [0.0, 0.0, 1.0]} and wall == {"name": "wall", "x_max": 0.1}
+    assert pairs["pairs"] == [["elbow", "link1", 0.01], ["link2", "base", 0.05]]
+    start = summary["starts"][summary["best_index"]]
+    assert start["feasible"] and all(w["clearance"] >= 0 for w in start["workspace"])
     meta = json.loads((out / "trajectory.json").read_text())
-    assert "wall" in json.dumps(meta)
+    assert [w["name"] for w in meta["metadata"]["workspace"]] == ["floor", "min_distance", "wall"]
     assert main(["design", "-r", "planar2", "--constraint", "wall:x_mx=0.1", "-o", str(out)]) == 2
     assert "--constraint wall:x_mx=0.1: workspace constraint 'wall' got an unknown option 'x_mx'; did you mean " \
            "'x_max'?" in capsys.readouterr().err
