@@ -51,9 +51,9 @@ Every task reports its terms in ``info["reward_terms"]`` (they sum to the reward
     ``information_model`` are env options.  *Optimal policy*: a D-optimal excitation within the
     limits -- the motion whose regressor rows spread information over every base parameter.
 
-The log-det gains use the matrix determinant lemma with :math:`F^{-1}` kept by Woodbury updates
-(re-synchronised with an exact ``slogdet`` every :data:`RESYNC_STEPS` rows, so the episode's
-return telescopes exactly at those points and within ~1e-9 between them).
+The log-det gains come from the Cholesky factor of :math:`F` updated by Givens rotations, in
+compiled code when the regressor kernel is built (:mod:`dynid_env.envs.information`): each step's
+gain equals the exact log det to 1e-9 and the episode's return telescopes.
 """
 
 from __future__ import annotations
@@ -62,14 +62,13 @@ import math
 
 import numpy as np
 
+from dynid_env.envs.information import InformationTask
 from dynid_env.errors import InputError
 from dynid_env.input_checks import reject_unknown
 
-__all__ = ["TASKS", "RESYNC_STEPS", "make_task", "TrackingTask", "ReachingTask", "InformationTask"]
+__all__ = ["TASKS", "make_task", "TrackingTask", "ReachingTask", "InformationTask"]
 
 TASKS = ("none", "tracking", "information", "reaching")
-#: Woodbury updates of F^-1 between two exact re-computations
-RESYNC_STEPS = 64
 
 _EXP = math.exp
 
@@ -99,7 +98,7 @@ def _nonnegative(options, key, default):
 
 class _Task:
     kind = "none"
-    needs_rows = False  # information: the env calls add_row() for every control step
+    needs_rows = False  # information: the env calls add_state() for every control step
 
     def reset(self, env, q0) -> None:  # pragma: no cover - trivial
         pass
@@ -160,149 +159,6 @@ class ReachingTask(TrackingTask):
         lo = np.where(np.isfinite(lower), lower + 0.1, -np.pi)
         hi = np.where(np.isfinite(upper), upper - 0.1, np.pi)
         self.goal = env.np_random.uniform(lo, hi)
-
-
-class InformationTask(_Task):
-    """``reward="information"`` (see the module docstring)."""
-
-    kind = "information"
-    needs_rows = True
-    OPTIONS = ("limit_penalty", "termination_penalty", "baseline", "normalize", "sign_eps")
-
-    def __init__(self, options: dict, *, model, n_dof: int, sigma2, prior: float, lower, upper, velocity) -> None:
-        reject_unknown(options, "reward_options for reward='information'", self.OPTIONS)
-        if not prior > 0:
-            raise InputError(f"information_prior must be > 0, got {prior}")
-        if getattr(model, "n_dof", None) != n_dof or not callable(getattr(model, "regressor", None)):
-            raise InputError(f"information_model must be a linear model of the arm's {n_dof} joints "
-                             f"(with regressor() and n_params), got {model!r}")
-        self.model = model
-        sigma2 = np.ones(n_dof) if sigma2 is None else np.asarray(sigma2, dtype=float) * np.ones(n_dof)
-        if np.any(~np.isfinite(sigma2)) or np.any(sigma2 <= 0):
-            raise InputError(f"sigma2 must hold positive variances, got {sigma2.tolist()}")
-        self._inv_sigma2 = 1.0 / sigma2
-        self._sqrt_w = np.sqrt(self._inv_sigma2)[:, None]
-        self.prior = prior
-        self.n_dof = n = n_dof
-        self.n_b = nb = model.n_params
-        self.limit_penalty = _nonnegative(options, "limit_penalty", 1.0)
-        self.termination_penalty = _nonnegative(options, "termination_penalty", 1.0)
-        baseline = options.get("baseline", "hold")
-        if baseline not in ("hold", None):
-            raise InputError(f"reward_options['baseline'] must be 'hold' or None, got {baseline!r}")
-        self.baseline = baseline
-        self.scale = 1.0 / nb if options.get("normalize", True) else 1.0
-        self._lower_l, self._upper_l = list(map(float, lower)), list(map(float, upper))
-        self._vel_l = [float(v) for v in velocity]
-        self._inv_margin = 1.0 / 0.5
-        self.sign_eps = _nonnegative(options, "sign_eps", 1e-3)
-        self._rows = _row_function(model, n, self.sign_eps)
-        self._eye_n = np.eye(n)
-        self._inv_sigma2_l = self._inv_sigma2.tolist()
-        self._s01 = math.sqrt(self._inv_sigma2_l[0] * self._inv_sigma2_l[-1])
-        self._w_block = np.tile(self._inv_sigma2, RESYNC_STEPS)[:, None]  # row weights of a block
-
-    # -- per episode ----------------------------------------------------------------------------
-    def reset(self, env, q0) -> None:
-        nb = self.n_b
-        self.F = self.prior * np.eye(nb)
-        self.Finv = np.eye(nb) / self.prior
-        self.logdet = nb * math.log(self.prior)      # exact at the last resync, plus lemma gains
-        self._block = []  # rows since the last exact re-computation (added to F there)
-        self._count = 0
-        self._mu = []
-        if self.baseline == "hold":
-            A0 = self._sqrt_w * self._rows(list(q0), [0.0] * self.n_dof, [0.0] * self.n_dof).copy()
-            mu = np.linalg.eigvalsh(A0 @ A0.T)  # the nonzero eigenvalues of A0^T A0 (rank <= n)
-            self._mu = [float(v) for v in mu if v > 1e-12 * max(1.0, float(mu.max()))]
-        self._gain = 0.0  # of the current env step, over its control steps
-
-    def add_row(self, q, dq, ddq) -> None:
-        """One control step's regressor row (state at its start, mean acceleration over it)."""
-        Y = self._rows(q, dq, ddq)
-        self._block.append(Y)
-        if len(self._block) >= RESYNC_STEPS:
-            W = np.concatenate(self._block)
-            self._block = []
-            self.F += W.T @ (self._w_block * W)
-            logdet = float(np.linalg.slogdet(self.F)[1])
-            self.Finv = np.linalg.inv(self.F)
-        else:
-            # lemma with A = S Y (S = Sigma^-1/2): G = I + S (Y F^-1 Y^T) S, and
-            # F^-1 -= (Y F^-1)^T (S G^-1 S) (Y F^-1) -- S applied on floats, not as an array op
-            C = Y @ self.Finv
-            H = C @ Y.T
-            if self.n_dof == 2:  # the 2 x 2 algebra on floats: several numpy calls cheaper
-                (h00, h01), (h10, h11) = H.tolist()
-                w0, w1 = self._inv_sigma2_l
-                s01 = self._s01
-                g00, g01, g10, g11 = 1.0 + w0 * h00, s01 * h01, s01 * h10, 1.0 + w1 * h11
-                det = g00 * g11 - g01 * g10
-                Gi = np.array(((w0 * g11 / det, -s01 * g01 / det), (-s01 * g10 / det, w1 * g00 / det)))
-                lemma = math.log(det)
-            else:
-                S = self._sqrt_w
-                G = self._eye_n + S * H * S.T
-                Gi = S * np.linalg.inv(G) * S.T
-                lemma = float(np.linalg.slogdet(G)[1])
-            self.Finv -= C.T @ (Gi @ C)
-            logdet = self.logdet + lemma
-        gain = logdet - self.logdet
-        self.logdet = logdet
-        k = self._count = self._count + 1
-        if self._mu:
-            d, km = self.prior, k - 1
-            gain -= sum(math.log((d + k * m) / (d + km * m)) for m in self._mu)
-        self._gain += gain
-
-    def reward(self, q, dq, terminated: bool):
-        info = self._gain * self.scale
-        self._gain = 0.0
-        pen = 0.0
-        if self.limit_penalty:
-            im = self._inv_margin
-            for v, w, lo, hi, vm in zip(q, dq, self._lower_l, self._upper_l, self._vel_l):
-                if v > hi:
-                    pen += ((v - hi) * im) ** 2
-                elif v < lo:
-                    pen += ((lo - v) * im) ** 2
-                a = abs(w)
-                if a > vm:
-                    pen += ((a - vm) / vm) ** 2
-            pen *= self.limit_penalty
-        terms = {"information": info, "limits": -pen}
-        r = info - pen
-        if terminated:
-            terms["termination"] = -self.termination_penalty
-            r -= self.termination_penalty
-        return r, terms
-
-
-def _row_function(model, n: int, sign_eps: float):
-    """``rows(q, dq, ddq) -> (n, N_b)`` for one state given as lists: the compiled regressor
-    kernel on a base-parameter model of a robot when it is built, ``model.regressor`` otherwise."""
-    from dynid_env.model import compiled_regressor
-
-    robot, index = getattr(model, "model", None), getattr(model, "index", None)
-    if (compiled_regressor.enabled() and index is not None and hasattr(robot, "n_per_joint")
-            and not getattr(robot, "rotor_inertia", False) and not getattr(robot, "coulomb_offset", False)):
-        buf = np.zeros((3, 1, n))
-        q_a, dq_a, ddq_a = buf[0], buf[1], buf[2]
-        flat = buf.reshape(-1)
-        index = np.asarray(index)
-        run = compiled_regressor.compiled_regressor
-
-        def rows(q, dq, ddq):
-            flat[:] = [*q, *dq, *ddq]
-            return run(robot, q_a, dq_a, ddq_a, sign_eps=sign_eps)[0].take(index, axis=1)
-
-        return rows
-
-    def rows(q, dq, ddq):
-        return model.regressor(np.array([q], float), np.array([dq], float), np.array([ddq], float),
-                               sign_eps=sign_eps)[0]
-
-    return rows
 
 
 def make_task(kind: str, options: dict | None, *, env, steps_per_episode, information=None):

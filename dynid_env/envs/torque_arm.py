@@ -347,9 +347,7 @@ class TorqueArmEnv(gym.Env):
             dq = state.dq if state.dq is not None else self._velocity(state)
             self._state, self._dq = state, dq
             if rows:
-                dq_l, dq_prev_l = dq.tolist(), dq_prev.tolist()
-                inv_dt = 1.0 / self.backend_dt
-                task.add_row(prev.q.tolist(), dq_prev_l, [(b - a_) * inv_dt for a_, b in zip(dq_prev_l, dq_l)])
+                task.add_state(prev.q, dq_prev, dq)
             if self.action_repeat > 1 and sub + 1 < self.action_repeat:
                 x = [*state.q.tolist(), *dq.tolist()]
                 if int(state.status) & _STOP_FLAGS or not (all(map(_le, lo_l, x)) and all(map(_le, x, hi_l))):

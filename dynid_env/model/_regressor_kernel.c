@@ -7,6 +7,8 @@
  * so it does not depend on the numpy version it is used with.
  *
  * rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint[, sign_eps, flags])
+ * information_row(ws, q, dq_prev, dq): the env's information reward, one control step
+ *   (_regressor_kernel_info.h; laid out and called by dynid_env/envs/information.py).
  * rnea_regressor_dual(...): the same arguments with complex128 q, dq, ddq and
  *   out, computed as dual numbers: exact to first order in the imaginary parts
  *   (the complex-step regime), not general complex arithmetic.
@@ -96,6 +98,9 @@ static inline dual d_sign(dual a) { return (dual){(double)((a.re > 0) - (a.re < 
 #define SIGN d_sign
 #include "_regressor_kernel_body.h"
 
+/* information_row(): the env's information reward, one control step (see the header) */
+#include "_regressor_kernel_info.h"
+
 static int check_len(const char *name, const Py_buffer *buf, Py_ssize_t expected)
 {
     if (buf->len != expected * (Py_ssize_t)sizeof(double)) {
@@ -169,6 +174,8 @@ static PyMethodDef methods[] = {
      "rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint, sign_eps=0, flags=0): fill out."},
     {"rnea_regressor_dual", rnea_regressor_dual, METH_VARARGS,
      "The same for complex128 q, dq, ddq, out, exact to first order in the imaginary parts (complex step)."},
+    {"information_row", information_row, METH_VARARGS,
+     "information_row(ws, q, dq_prev, dq) -> gain: one control step of the env's information reward."},
     {NULL, NULL, 0, NULL},
 };
 
