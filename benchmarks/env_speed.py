@@ -14,7 +14,11 @@ Targets (issue 4): >= 20 000 steps/s and >= 20 % of the raw loop's rate.
 
 Then (issue 18) the env's options for RL: ``truth_in_info=False``, ``lean_info=True``, the
 information reward, ``action_repeat=10``, and Gymnasium's sync vector env of 4 (env-steps per
-second, against the single env with the same options; target >= 60 %).
+second, against the single env with the same options; target >= 60 %).  Targets (issue 18 §6):
+the information reward >= 40 000 CPU-time steps/s (lean info, no truth: the same env as the raw
+loop otherwise) and the vector env >= 60 % of the single env without truth in info.  The load
+average is printed before and after: the rates are CPU time, but a loaded machine still slows
+them (shared caches, frequency).
 
 Usage::
 
@@ -24,6 +28,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -75,6 +80,9 @@ def main(argv=None) -> int:
 
     import dynid_env  # noqa: F401  (registers the env)
 
+    from dynid_env.model import compiled_regressor
+
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; regressor: {compiled_regressor.status()}")
     env = gym.make("dynid_env/TorqueArm-v0")
     raw, made, bare = [], [], []
     for _ in range(args.rounds):
@@ -90,11 +98,12 @@ def main(argv=None) -> int:
     print(f"  env.unwrapped.step()          {b:10.0f} steps/s {100 * b / r:5.1f} %  {bw:10.0f} steps/s")
     ok = m >= 20_000 and m >= 0.2 * r
     print(f"  targets (>= 20000 steps/s and >= 20 % of raw): {'met' if ok else 'NOT met'}")
-    rl_options(args.steps, args.rounds)
+    rl_options(args.steps, args.rounds, r)
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0
 
 
-def rl_options(n_steps: int, rounds: int) -> None:
+def rl_options(n_steps: int, rounds: int, raw: float) -> None:
     """Rates with the RL options and in a sync vector env of 4 (issue 18)."""
     import gymnasium as gym
 
@@ -104,6 +113,7 @@ def rl_options(n_steps: int, rounds: int) -> None:
              ("reward='information' (no truth, lean)", {"reward": "information", "truth_in_info": False,
                                                          "lean_info": True})]
     print("RL options (gymnasium.make, CPU-time env-steps/s, best round):")
+    rates = {}
     for label, kwargs in cases:
         single, vec = [], []
         env = gym.make(env_id, **kwargs)
@@ -114,11 +124,17 @@ def rl_options(n_steps: int, rounds: int) -> None:
         env.close()
         venv.close()
         s, v = max(single), max(vec)
+        rates[label] = s, v
         print(f"  {label:<40} single {s:8.0f}   sync vector x4 {v:8.0f} ({100 * v / s:5.1f} % of single)")
     env = gym.make(env_id, action_repeat=10, truth_in_info=False)
     r = max(env_rate(env, n_steps // 10)[0] for _ in range(rounds))
     env.close()
     print(f"  action_repeat=10 (10 ms per env step)     {r:8.0f} env-steps/s = {10 * r:8.0f} backend steps/s")
+    info, _ = rates["reward='information' (no truth, lean)"]
+    lean_s, lean_v = rates["truth_in_info=False, lean_info=True"]
+    print(f"  targets: information reward {info:.0f} steps/s ({100 * info / raw:.1f} % of raw) >= 40000: "
+          f"{'met' if info >= 40_000 else 'NOT met'}; vector x4 without truth, lean "
+          f"{100 * lean_v / lean_s:.1f} % >= 60 %: {'met' if lean_v >= 0.6 * lean_s else 'NOT met'}")
 
 
 if __name__ == "__main__":
