@@ -148,6 +148,7 @@ class TorqueArmEnv(gym.Env):
         if np.dtype(dtype) not in (np.float64, np.float32):
             raise InputError(f"dtype must be 'float64' or 'float32', got {dtype!r}")
         self._dtype = np.dtype(dtype)
+        self._cast = self._dtype != np.float64  # checked per step: a dtype comparison costs ~0.1 us
         self.truth_in_info = bool(options.get("truth_in_info", True))
         self.lean_info = bool(options.get("lean_info", False))
 
@@ -196,6 +197,7 @@ class TorqueArmEnv(gym.Env):
                                        steps_per_episode=self.max_episode_steps,
                                        information=self._information_args(options))
         self.information_model = getattr(self.task, "model", None)
+        self._plain_obs = self.references is None and self.reward_kind != "reaching"  # [q, dq, tau]
         self._build_spaces()
         theta = getattr(self.model, "theta", None)
         self.episode_theta = None if theta is None else np.array(theta, float)
@@ -355,7 +357,7 @@ class TorqueArmEnv(gym.Env):
         self._steps += 1
         # The common case (velocity measured, no reference) is written out here rather than
         # through _observation/_terminated/_info: each call costs ~2 % of a step.
-        if self.references is None and self.reward_kind != "reaching":
+        if self._plain_obs:
             obs = np.concatenate((state.q, dq, state.tau_measured))
         else:
             obs = self._observation(state, dq)
@@ -388,7 +390,7 @@ class TorqueArmEnv(gym.Env):
             info["truth"] = state.truth  # a fresh dict of fresh arrays from every backend step
         if reason:
             info["termination_reason"] = reason
-        if self._dtype != np.float64:
+        if self._cast:
             obs = obs.astype(self._dtype)
         return obs, reward, terminated, truncated, info
 
