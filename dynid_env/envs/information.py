@@ -79,11 +79,9 @@ def workspace(robot, index, sqrt_w, sign_eps: float) -> tuple[np.ndarray, dict]:
 
 def _kernel_function():
     """``information_row`` of the compiled kernel if it is built (with it) and enabled, else None."""
-    from dynid_env.model import compiled_regressor
+    from dynid_env.model.compiled_regressor import information_row_function
 
-    if not compiled_regressor.enabled():
-        return None
-    return getattr(compiled_regressor._kernel, "information_row", None)
+    return information_row_function()
 
 
 class InformationTask:

@@ -23,7 +23,7 @@ import os
 import numpy as np
 
 __all__ = ["DISABLE_ENV", "built", "enabled", "status", "COMPLEX_STEP_REGIME", "in_complex_step_regime",
-    "compiled_regressor"]
+    "compiled_regressor", "information_row_function"]
 
 DISABLE_ENV = "DYNID_NO_COMPILED"
 
@@ -103,3 +103,9 @@ def compiled_regressor(model, q, dq, ddq, *, sign_eps: float = 0.0) -> np.ndarra
     run(_constants(model), np.ascontiguousarray(model.gravity, dtype=np.float64), q, dq, ddq, Y, n, npj,
         float(sign_eps), flags)
     return Y
+
+
+def information_row_function():
+    """The kernel's ``information_row`` (the env's information reward, one control step: see
+    :mod:`dynid_env.envs.information`) when the kernel is enabled and was built with it, else None."""
+    return getattr(_kernel, "information_row", None) if enabled() else None
