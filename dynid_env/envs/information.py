@@ -51,10 +51,12 @@ def _nonnegative(options, key, default):
 
 
 def workspace(robot, index, sqrt_w, sign_eps: float) -> tuple[np.ndarray, dict]:
-    """The kernel's float64 work buffer for ``information_row`` and named views into it.
+    """The kernel's float64 work buffer for ``information_row`` and where its parts are.
 
     ``robot``: a :class:`~dynid_env.model.robot_model.RobotModel`; ``index``: the base columns;
-    ``sqrt_w``: :math:`\\Sigma^{-1/2}` per joint.  Views: ``"L"`` (nb, nb), ``"mu"`` (n,).
+    ``sqrt_w``: :math:`\\Sigma^{-1/2}` per joint.  Returns ``(ws, slices)``, ``slices[name]`` the
+    slice of ``ws`` holding part ``name`` (``"L"``: the factor, row-major; ``"mu"``: the baseline's
+    eigenvalues); views are taken when needed, so that a copied task keeps one buffer.
     """
     from dynid_env.model.compiled_regressor import _constants
 
@@ -62,19 +64,18 @@ def workspace(robot, index, sqrt_w, sign_eps: float) -> tuple[np.ndarray, dict]:
     sizes = [("consts", _NCONST * n), ("gravity", 3), ("index", nb), ("sqrt_w", n), ("mu", n), ("L", nb * nb),
              ("Y", n * n * npj), ("work", _NWORK * n), ("x", 3 * n), ("A", n * nb), ("a", nb)]
     ws = np.zeros(_HEADER_LEN + sum(s for _, s in sizes))
-    views, at = {}, _HEADER_LEN
+    slices, at = {}, _HEADER_LEN
     for name, size in sizes:
-        views[name] = ws[at:at + size]
+        slices[name] = slice(at, at + size)
         at += size
     flags = int(bool(robot.rotor_inertia)) | 2 * int(bool(robot.coulomb_offset))
     for key, value in (("n", n), ("npj", npj), ("nb", nb), ("flags", flags), ("sign_eps", sign_eps)):
         ws[HEADER[key]] = value
-    views["consts"][:] = _constants(robot).reshape(-1)
-    views["gravity"][:] = np.asarray(robot.gravity, float)
-    views["index"][:] = np.asarray(index, float)
-    views["sqrt_w"][:] = sqrt_w
-    views["L"] = views["L"].reshape(nb, nb)
-    return ws, views
+    ws[slices["consts"]] = _constants(robot).reshape(-1)
+    ws[slices["gravity"]] = np.asarray(robot.gravity, float)
+    ws[slices["index"]] = np.asarray(index, float)
+    ws[slices["sqrt_w"]] = sqrt_w
+    return ws, slices
 
 
 def _kernel_function():
@@ -124,11 +125,18 @@ class InformationTask:
         robot, index = getattr(model, "model", None), getattr(model, "index", None)
         run = _kernel_function()
         if run is not None and _robot_supported(robot, index):
-            self._ws, views = workspace(robot, index, self._sqrt_w[:, 0], self.sign_eps)
-            self._kernel, self.L, self._mu_view = run, views["L"], views["mu"]
+            self._ws, self._slices = workspace(robot, index, self._sqrt_w[:, 0], self.sign_eps)
+            self._kernel = run
         else:
-            self.L = np.zeros((nb, nb))
+            self._L = np.zeros((nb, nb))
         self._k, self._mu, self._gain, self._inv_dt = 0, [], 0.0, None
+
+    @property
+    def L(self) -> np.ndarray:
+        """The Cholesky factor of :math:`F` (lower triangular, positive diagonal), (N_b, N_b)."""
+        if self._ws is None:
+            return self._L
+        return self._ws[self._slices["L"]].reshape(self.n_b, self.n_b)
 
     @property
     def compiled(self) -> bool:
@@ -138,8 +146,9 @@ class InformationTask:
     # -- per episode ----------------------------------------------------------------------------
     def reset(self, env, q0) -> None:
         nb = self.n_b
-        self.L[...] = 0.0
-        self.L[np.diag_indices(nb)] = math.sqrt(self.prior)  # F = delta I
+        L = self.L
+        L[...] = 0.0
+        L[np.diag_indices(nb)] = math.sqrt(self.prior)  # F = delta I
         self._k = 0
         self._mu = []
         if self.baseline == "hold":
@@ -152,8 +161,9 @@ class InformationTask:
             ws, h = self._ws, HEADER
             ws[h["inv_dt"]], ws[h["delta"]], ws[h["k"]], ws[h["gain"]] = self._inv_dt, self.prior, 0.0, 0.0
             ws[h["n_mu"]] = len(self._mu)
-            self._mu_view[:] = 0.0
-            self._mu_view[:len(self._mu)] = self._mu
+            mu = self._ws[self._slices["mu"]]
+            mu[:] = 0.0
+            mu[:len(self._mu)] = self._mu
 
     @property
     def log_det(self) -> float:

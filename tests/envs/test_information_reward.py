@@ -11,6 +11,7 @@ The compiled (C) and numpy updates are compared with each other, and the kernel'
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from fractions import Fraction
@@ -172,8 +173,30 @@ def test_the_kernel_checks_its_buffers():
     with pytest.raises(ValueError, match="header"):
         run(np.zeros(4), z, z, z)
     bad = ws.copy()
-    bad[information._HEADER_LEN + 34 * 2 + 3] = 99.0  # a base column index out of range
+    bad[env.task._slices["index"].start] = 99.0  # a base column index out of range
     with pytest.raises(ValueError, match="out of range"):
         run(bad, z, z, z)
     assert env.task.rows_added == 0  # nothing was added by the refused calls
+    env.close()
+
+
+def test_a_copied_task_keeps_its_own_consistent_factor():
+    """deepcopy copies the work buffer; the factor is read from it, so the copy is whole."""
+    env = TorqueArmEnv(reward="information", truth_in_info=False)
+    env.reset(seed=0)
+    task = env.task
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        task.add_state(*rng.uniform(-1, 1, (3, 2)))
+    twin = copy.deepcopy(task)
+    for _ in range(30):
+        state = rng.uniform(-1, 1, (3, 2))
+        task.add_state(*state)
+        twin.add_state(*state)
+    assert task._gain == twin._gain
+    np.testing.assert_array_equal(task.L, twin.L)
+    twin.reset(env, np.zeros(2))  # resets the copy's factor, not the original's
+    assert twin.rows_added == 0 and task.rows_added == 40
+    assert twin.log_det == pytest.approx(task.n_b * math.log(task.prior))
+    assert task.log_det > twin.log_det + 10
     env.close()
