@@ -14,7 +14,7 @@ former Woodbury updates (which could even make the lemma's determinant negative)
 gain is tested against the exact rational log det (:mod:`fractions`) to 1e-9, and the episode's
 return telescopes: it is :math:`2\sum_j \log L_{jj}` of the final factor minus the start's.
 
-Two implementations of the same update, tested equal to 1e-12:
+Two implementations of the same update, tested equal to 1e-10 (and each against the exact gains):
 
 * ``information_row`` of the compiled regressor kernel (``_regressor_kernel_info.h``): the
   regressor of one state, its base columns, the weights and the rotations in one C call on one
