@@ -99,6 +99,7 @@ from dynid_env.input_checks import per_joint, reject_unknown
 __all__ = ["PyBulletBackend", "resolve_model"]
 
 _VELOCITY_SOURCES = ("simulator", "encoder", "none")
+_FRICTION_UPDATES = ("auto", "explicit", "implicit")
 # Status flags built once: constructing an IntFlag per step costs about a microsecond.
 _STATUS = {v: Status(v) for v in range(8)}
 
@@ -165,7 +166,7 @@ class PyBulletBackend(Backend):
 
     _OPTIONS = ("model", "urdf", "tip_link", "gui", "physics_dt", "control_dt", "torque_noise_std",
                 "torque_bias", "encoder_counts", "gear_ratio", "position_noise_std", "velocity",
-                "coulomb_eps", "seed")
+                "coulomb_eps", "friction_update", "seed")
 
     def __init__(self, **options) -> None:
         reject_unknown(options, "PyBulletBackend", self._OPTIONS)
@@ -213,8 +214,18 @@ class PyBulletBackend(Backend):
         self._vmax = np.asarray(model.limits.velocity, dtype=float)
         self._fv = np.asarray(model.friction_viscous, dtype=float).copy()
         self._fc = np.asarray(model.friction_coulomb, dtype=float).copy()
-        self._stable_substeps(user_dt="physics_dt" in options)
-        self.coulomb_eps_per_joint = self._stable_eps(self.coulomb_eps)
+        update = options.get("friction_update", "auto")
+        if update not in _FRICTION_UPDATES:
+            raise InputError(f"friction_update must be one of {_FRICTION_UPDATES}, got {update!r}")
+        if update == "auto":
+            update = self._auto_update(user_dt="physics_dt" in options)
+        #: "explicit" or "implicit": how the friction torque of each physics step is computed
+        self.friction_update = update
+        if update == "explicit":
+            self._stable_substeps(user_dt="physics_dt" in options)
+            self.coulomb_eps_per_joint = self._stable_eps(self.coulomb_eps)
+        else:
+            self.coulomb_eps_per_joint = np.full(n, self.coulomb_eps)
         self._seed = options.get("seed")
         self._rng = np.random.default_rng(self._seed)
         self._noisy_tau = bool(np.any(self.torque_noise_std > 0))
@@ -243,6 +254,8 @@ class PyBulletBackend(Backend):
                 self.close()
                 raise
             self._setup_joints(p)
+            if self.friction_update == "implicit":
+                self._setup_implicit(p)
         finally:
             if temporary:
                 os.unlink(self._urdf_path)
@@ -263,8 +276,12 @@ class PyBulletBackend(Backend):
 
     # -- set-up ---------------------------------------------------------------------
     #: largest eigenvalue allowed for the linearised explicit friction update (2 is the
-    #: stability limit of ``dq+ = (I - dt M^-1 diag(Fc/eps)) dq``; 1.5 decays in a few steps)
+    #: stability limit of ``dq+ = (I - dt M^-1 diag(Fv + Fc/eps)) dq``; 1.5 decays in a few steps)
     FRICTION_GAIN_LIMIT = 1.5
+    #: ``friction_update="auto"`` is explicit only if the viscous part of that gain is within half
+    #: the limit at the default physics period (no extra sub-steps) and no Coulomb scale has to
+    #: be raised beyond this multiple of ``coulomb_eps``; implicit otherwise
+    AUTO_EPS_RATIO = 10.0
 
     def _sampled_inverse_mass(self):
         """M(q)^-1 at q = 0 and 63 seeded configurations within the limits (None without a mass matrix)."""
@@ -279,49 +296,87 @@ class PyBulletBackend(Backend):
             self._m_inv = np.linalg.inv(mass_matrix(q))
         return self._m_inv
 
+    def _gain(self, d2) -> np.ndarray:
+        """Largest eigenvalue of ``diag(sqrt(d2)) M^-1 diag(sqrt(d2))`` per sampled configuration."""
+        d = np.sqrt(d2)
+        return np.linalg.eigvalsh(d[:, None] * self._sampled_inverse_mass() * d[None, :])[:, -1]
+
+    def _auto_update(self, *, user_dt: bool) -> str:
+        """``"explicit"`` where the explicit friction update is stable and accurate at the physics
+        period as it is, ``"implicit"`` where it would need sub-steps or a Coulomb smoothing scale
+        above ``AUTO_EPS_RATIO * coulomb_eps`` (a light link with large friction, xarm6's wrist)."""
+        if self._sampled_inverse_mass() is None or not np.any((self._fv > 0) | (self._fc > 0)):
+            return "explicit"
+        if self._physics_dt * float(self._gain(self._fv).max()) > 0.5 * self.FRICTION_GAIN_LIMIT:
+            return "implicit"
+        eps = self._stable_eps(self.coulomb_eps)
+        return "implicit" if float(eps.max()) > self.AUTO_EPS_RATIO * self.coulomb_eps else "explicit"
+
     def _stable_substeps(self, *, user_dt: bool) -> None:
-        """Physics sub-steps that keep the explicit viscous-friction update stable.
+        """Physics sub-steps that keep the explicit viscous-friction update stable (explicit update only).
 
         The friction torque ``Fv dq`` is applied explicitly: ``dq+ = (I - dt M^-1 Fv) dq`` grows when
         its largest eigenvalue exceeds 2 -- a light wrist link with a large ``Fv`` (xarm6's link 6:
         0.11 kg) needs ``dt`` far below 1 ms.  Without a ``physics_dt`` option the physics period is
-        ``control_dt / k`` with the smallest ``k`` keeping the gain within ``FRICTION_GAIN_LIMIT``;
-        an explicit ``physics_dt`` beyond the stability limit is refused with the one that works.
+        ``control_dt / k`` with the smallest ``k`` keeping the viscous gain within half of
+        ``FRICTION_GAIN_LIMIT`` (the other half is the Coulomb term's, :meth:`_stable_eps`); an
+        explicit ``physics_dt`` beyond the stability limit is refused with the one that works.
         """
         m_inv = self._sampled_inverse_mass()
         if m_inv is None or not np.any(self._fv > 0):
             return
-        d = np.sqrt(self._fv)
-        rate = float(np.linalg.eigvalsh(d[:, None] * m_inv * d[None, :])[:, -1].max())  # gain per second of dt
+        rate = float(self._gain(self._fv).max())  # gain per second of dt
         if user_dt:
             if rate * self._physics_dt > 2.0:
                 raise InputError(f"physics_dt={self._physics_dt:g} s is too long for this arm's viscous friction "
                                  f"(the explicit update diverges); use physics_dt <= "
-                                 f"{self.FRICTION_GAIN_LIMIT / rate:.3g} s, or leave it out to have it chosen")
+                                 f"{0.5 * self.FRICTION_GAIN_LIMIT / rate:.3g} s, friction_update='implicit', or "
+                                 f"leave both out to have them chosen")
             return
-        k = math.ceil(rate * self._control_dt / self.FRICTION_GAIN_LIMIT)
+        k = math.ceil(rate * self._control_dt / (0.5 * self.FRICTION_GAIN_LIMIT))
         if k > self._n_sub:
             self._physics_dt, self._n_sub = self._control_dt / k, k
 
     def _stable_eps(self, eps: float) -> np.ndarray:
-        """Per-joint tanh scale: ``eps``, raised where needed so that the explicit Coulomb update
-        near zero velocity decays instead of chattering (see the module docstring)."""
+        """Per-joint tanh scale: ``eps``, raised where needed so that the explicit friction update
+        near zero velocity, viscous and Coulomb together, decays instead of chattering (see the
+        module docstring)."""
         n = self._n
         eps_j = np.full(n, eps)
         m_inv = self._sampled_inverse_mass()
         if not np.any(self._fc > 0) or m_inv is None:
             return eps_j
-        for _ in range(20):  # raise the offending joints' scale until the gain is within the limit
-            d = np.sqrt(self._physics_dt * self._fc / eps_j)
+        for _ in range(200):  # raise the offending joints' scale until the gain is within the limit
+            d = np.sqrt(self._physics_dt * (self._fv + self._fc / eps_j))
             gain = np.linalg.eigvalsh(d[:, None] * m_inv * d[None, :])[:, -1]
             worst = int(np.argmax(gain))
             if gain[worst] <= self.FRICTION_GAIN_LIMIT * (1 + 1e-9):
                 break
-            # the joint contributing most to the worst eigenvector gets a larger scale
+            # the Coulomb joint contributing most to the worst eigenvector gets a larger scale
             vec = np.linalg.eigh(d[:, None] * m_inv[worst] * d[None, :])[1][:, -1]
-            share = vec ** 2
-            eps_j = eps_j * (1.0 + share * (gain[worst] / self.FRICTION_GAIN_LIMIT - 1.0))
+            share = vec ** 2 * (self._fc > 0)
+            eps_j = eps_j * (1.0 + share / share.max() * (gain[worst] / self.FRICTION_GAIN_LIMIT - 1.0))
         return eps_j
+
+    def _setup_implicit(self, p) -> None:
+        """What the implicit friction update needs each physics step: PyBullet's mass matrix and
+        bias torques at the current state (all movable joints; the locked ones held at 0)."""
+        c, body, cid = self._client, self._body, self._cid
+        dofs = [j for j in range(c.getNumJoints(body)) if c.getJointInfo(body, j)[2] in (p.JOINT_REVOLUTE,
+                                                                                           p.JOINT_PRISMATIC)]
+        self._n_full = len(dofs)
+        self._chain_pos = [dofs.index(j) for j in self._idx]
+        self._whole = self._chain_pos == list(range(self._n))  # no locked joints: no index maps
+        self._mass_matrix_pb = functools.partial(p.calculateMassMatrix, body, physicsClientId=cid)
+        self._bias_pb = functools.partial(p.calculateInverseDynamics, body, physicsClientId=cid)
+        from dynid_env.backends.bullet.reference import inverse_dynamics_gravity
+
+        g = np.asarray(getattr(self.model, "gravity", (0.0, 0.0, -9.81)), dtype=float)
+        g_id = inverse_dynamics_gravity(p, body, g, cid)  # see reference.py: a tilted base inertial
+        self._id_gravity = None if np.allclose(g_id, g, rtol=0, atol=1e-12) else (g_id.tolist(), g.tolist())
+        self._cv = self._physics_dt * self._fv
+        self._cc = self._physics_dt * self._fc
+        self._eps_a = self.coulomb_eps_per_joint.copy()
 
     def _setup_joints(self, p) -> None:
         c, body = self._client, self._body
@@ -411,7 +466,9 @@ class PyBulletBackend(Backend):
         fv, fc, eps = self._fv_l, self._fc_l, self._eps_l
         tanh = math.tanh
         dq_start = self._dq_l
-        if self._n_sub == 1:
+        if self.friction_update == "implicit":
+            f_mean, sensor = self._implicit_steps(sat)
+        elif self._n_sub == 1:
             f_mean = [a * v + c * tanh(v / e) for a, c, e, v in zip(fv, fc, eps, dq_start)]
             link = [s - x for s, x in zip(sat, f_mean)]  # the torque that moves the links
             self._set_torques(forces=link)
@@ -436,6 +493,43 @@ class PyBulletBackend(Backend):
             sensor = [s + x / self._n_sub for s, x in zip(sat, corr)]
         self._t_steps += 1
         return self._state(sensor, sat, f_mean, dq_start, status)
+
+    def _implicit_steps(self, sat):
+        """The physics steps of one control step with the backward-Euler friction
+        (:mod:`dynid_env.backends.bullet.friction`); returns the mean friction applied and the
+        noise-free sensor reading (link torque plus the model's friction at each step's start)."""
+        from dynid_env.backends.bullet.friction import backward_euler_velocity
+
+        dt, n = self._physics_dt, self._n
+        sat_a = np.array(sat)
+        f_sum = np.zeros(n)
+        model_sum = np.zeros(n)
+        zeros = [0.0] * self._n_full
+        for _ in range(self._n_sub):
+            dq = np.array(self._dq_l)
+            if self._whole:
+                q_full, dq_full = list(self._q_l), list(self._dq_l)
+            else:
+                q_full, dq_full = list(zeros), list(zeros)
+                for k, pos in enumerate(self._chain_pos):
+                    q_full[pos], dq_full[pos] = self._q_l[k], self._dq_l[k]
+            M = np.array(self._mass_matrix_pb(q_full))
+            if self._id_gravity is not None:  # PyBullet's inverse dynamics takes a tilted base inertial
+                self._client.setGravity(*self._id_gravity[0])
+            h = np.array(self._bias_pb(q_full, dq_full, zeros))
+            if self._id_gravity is not None:
+                self._client.setGravity(*self._id_gravity[1])
+            if not self._whole:
+                M, h = M[np.ix_(self._chain_pos, self._chain_pos)], h[self._chain_pos]
+            v = backward_euler_velocity(M, M @ dq + dt * (sat_a - h), self._cv, self._cc, self._eps_a, dq)
+            f = self._fv * v + self._fc * np.tanh(v / self._eps_a)
+            self._set_torques(forces=(sat_a - f).tolist())
+            self._step_sim()
+            self._read()
+            f_sum += f
+            model_sum += self._fv * dq + self._fc * np.sign(dq)
+        f_mean = f_sum / self._n_sub
+        return f_mean.tolist(), (sat_a - f_mean + model_sum / self._n_sub).tolist()
 
     def _state(self, sensor, applied, f_mean, dq_start, status) -> BackendState:
         """Sensor readings and truth from the current simulator state, in one numpy allocation.
