@@ -157,14 +157,25 @@ def test_the_physics_period_divides_the_control_period_and_keeps_friction_stable
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # xarm6's inertia warnings
         xarm = load_robot("xarm6")
-    # the 0.11 kg wrist with Fv = 0.5: dt * Fv / I is far above 2 at 1 ms; sub-steps make it stable
-    with PyBulletBackend(model=xarm) as b:
-        assert b.physics_dt < 2e-4
+    # the 0.11 kg wrist with Fv = 1: dt * Fv / I is far above 2 at 1 ms.  The explicit update needs
+    # sub-steps to be stable; the implicit one (chosen by default for such an arm) does not.
+    hold = xarm.inverse_dynamics(np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6)))[0]
+    hold[5] += 0.05  # a small push on the wrist
+    with PyBulletBackend(model=xarm, friction_update="explicit") as b:
+        assert b.friction_update == "explicit" and b.physics_dt < 1e-4
         b.reset(np.zeros(6))
-        hold = xarm.inverse_dynamics(np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6)))[0]
-        hold[5] += 0.05  # a small push on the wrist
         for _ in range(200):
             state = b.step(hold)
         assert np.all(np.abs(state.dq) < 50.0)  # bounded (without sub-steps it reaches 1e2 rad/s in 10 ms)
+    with PyBulletBackend(model=xarm) as b:
+        assert b.friction_update == "implicit" and b.physics_dt == pytest.approx(1e-3)
+        b.reset(np.zeros(6))
+        for _ in range(200):
+            state = b.step(hold)
+        assert np.all(np.abs(state.dq) < 50.0)
     with pytest.raises(InputError, match=r"too long for this arm's viscous friction .*; use physics_dt <="):
-        PyBulletBackend(model=xarm, physics_dt=1e-3)
+        PyBulletBackend(model=xarm, physics_dt=1e-3, friction_update="explicit")
+    with PyBulletBackend(model=xarm, physics_dt=1e-3) as b:  # auto: implicit, which takes any period
+        assert b.friction_update == "implicit"
+    with pytest.raises(InputError, match="friction_update must be one of"):
+        PyBulletBackend(model=xarm, friction_update="exact")

@@ -36,8 +36,10 @@ _LOG2 = float(np.log(2.0))
 
 
 def _log_cosh(x: np.ndarray) -> np.ndarray:
+    """log(cosh(x)) to full relative precision: log1p(2 sinh(x/2)^2) near 0, |x| + log1p(e^-2|x|) - log 2 beyond."""
     a = np.abs(x)
-    return a + np.log1p(np.exp(-2.0 * a)) - _LOG2
+    small = np.minimum(a, 1.0)
+    return np.where(a < 1.0, np.log1p(2.0 * np.sinh(0.5 * small) ** 2), a + np.log1p(np.exp(-2.0 * a)) - _LOG2)
 
 
 def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.ndarray:
@@ -64,13 +66,17 @@ def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.
     if not np.any(cc > 0):
         return np.linalg.solve(A, b)
     v = np.linalg.solve(A, b - cc * np.tanh(v0 / eps))
-    # converged: a residual of 1e-11 of the terms' size, or a Newton step below 1e-12 of the velocity scale
-    scale = 1e-11 * (float(np.abs(b).max()) + float(cc.max()) + float(np.abs(A @ v).max())) + 1e-300
-    v_tol = 1e-12 * (float(np.abs(v).max()) + float(eps.min()))
+    # converged: a Newton step below 1e-10 of the Coulomb velocity scale (the friction it leaves is
+    # 1e-10 Fc) and 1e-13 of the velocity, or a residual at the rounding level of the terms
+    scale = 1e-15 * (float(np.abs(b).max()) + float(cc.max()) + float(np.abs(A @ v).max())) + 1e-300
+    v_tol = 1e-10 * float(eps.min()) + 1e-13 * float(np.abs(v).max())
     ce = cc * eps
 
     def phi(x):
         return 0.5 * x @ (A @ x) - b @ x + ce @ _log_cosh(x / eps)
+
+    def phi_size(x):  # the size of phi's terms, which bounds its rounding error
+        return 0.5 * abs(x @ (A @ x)) + abs(b @ x) + ce @ _log_cosh(x / eps)
 
     for _ in range(max_iter):
         t = np.tanh(v / eps)
@@ -84,20 +90,33 @@ def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.
         if not decrease > 0.0:  # no descent left at this precision
             return v
         f0, alpha = phi(v), 1.0
-        if decrease <= 1e-12 * abs(f0):
+        trial = v - step
+        if decrease <= 1e-12 * phi_size(v):
             # phi cannot resolve the decrease in floating point (the last steps of the quadratic
             # convergence): judge the full Newton step by the residual instead
-            trial = v - step
             if float(np.abs(A @ trial + cc * np.tanh(trial / eps) - b).max()) >= float(np.abs(g).max()):
                 return v  # converged as far as the precision allows
         else:
+            # A joint sliding on the flat tail of tanh sees almost no Coulomb curvature, and Newton's
+            # step throws it across zero velocity into the other tail (the classic tanh overshoot):
+            # such a joint is stopped at zero instead, where the next linearisation is accurate.
+            sliding = (np.abs(v) > eps) & (cc > 0.0)
             while True:
                 trial = v - alpha * step
+                cross = sliding & (trial * v < 0.0)
+                if cross.any():
+                    trial[cross] = 0.0
                 if phi(trial) <= f0 - 1e-4 * alpha * decrease:
                     break
                 alpha *= 0.5
-                if alpha < 1e-12:  # cannot happen for a descent direction of a convex phi, but never loop
-                    return v
+                if alpha < 1e-6:
+                    # phi's rounding hides the decrease: take the full step if it shrinks the residual
+                    trial = v - step
+                    if float(np.abs(A @ trial + cc * np.tanh(trial / eps) - b).max()) >= float(np.abs(g).max()):
+                        return v  # converged as far as the precision allows
+                    break
         v = trial
+    if float(np.abs(g).max()) <= 1e7 * scale:  # 1e-8 of the terms: far below anything physical
+        return v
     raise BackendError(f"implicit friction update: Newton's method did not converge in {max_iter} iterations "
                        f"(expected a residual <= {scale:.3g}, got {float(np.abs(g).max()):.3g})")
