@@ -36,10 +36,10 @@ _LOG2 = float(np.log(2.0))
 
 
 def _log_cosh(x: np.ndarray) -> np.ndarray:
-    """log(cosh(x)) to full relative precision: log1p(2 sinh(x/2)^2) near 0, |x| + log1p(e^-2|x|) - log 2 beyond."""
+    """log(cosh(x)) to full relative precision: log1p(2 sinh(x/2)^2), which is exactly |x| - log 2
+    in floating point beyond |x| = 40 (where sinh would eventually overflow)."""
     a = np.abs(x)
-    small = np.minimum(a, 1.0)
-    return np.where(a < 1.0, np.log1p(2.0 * np.sinh(0.5 * small) ** 2), a + np.log1p(np.exp(-2.0 * a)) - _LOG2)
+    return np.where(a > 40.0, a - _LOG2, np.log1p(2.0 * np.sinh(0.5 * np.minimum(a, 40.0)) ** 2))
 
 
 def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.ndarray:
@@ -56,67 +56,62 @@ def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.
     eps : array (n,)
         Coulomb velocity scales (> 0, rad/s).
     v0 : array (n,)
-        The velocity at the step's start: the Coulomb term is frozen at its ``tanh`` for the first
-        guess, which is then exact unless a joint's velocity crosses or nears zero.
+        The velocity at the step's start, Newton's first iterate: a sliding joint's ``tanh`` is flat
+        there and a sticking joint's is linearised where it stuck, so few iterations are needed.
 
-    Raises :class:`~dynid_env.errors.BackendError` if Newton's method has not converged in
-    ``max_iter`` iterations (it converges from any start: the problem is strictly convex).
+    Newton's method on the gradient of the strictly convex
+    :math:`\phi(v) = \tfrac12 v^\top A v - b^\top v + \sum_j c_{c,j}\varepsilon_j \log\cosh(v_j/\varepsilon_j)`,
+    :math:`A = M + \operatorname{diag} c_v`.  A step is taken whole when it shrinks the residual
+    (the usual case, and what keeps the cost at a few linear solves); otherwise, or after half the
+    iterations, it is backtracked until :math:`\phi` decreases (Armijo), which converges from any
+    start.  A joint sliding on the flat tail of ``tanh`` that a step would throw across zero
+    velocity (the classic ``tanh`` overshoot) is stopped at zero instead, where the next
+    linearisation is accurate.  Converged when the Newton step is below ``1e-10`` of the smallest
+    Coulomb scale (the friction it leaves is ``1e-10 Fc``) and ``1e-13`` of the velocity.
+
+    Raises :class:`~dynid_env.errors.BackendError` if it has not converged in ``max_iter``
+    iterations (not seen: tests/backends/test_implicit_friction.py tries 200 random problems over
+    ten orders of magnitude).
     """
     A = M + np.diag(cv)
     if not np.any(cc > 0):
         return np.linalg.solve(A, b)
-    v = np.linalg.solve(A, b - cc * np.tanh(v0 / eps))
-    # converged: a Newton step below 1e-10 of the Coulomb velocity scale (the friction it leaves is
-    # 1e-10 Fc) and 1e-13 of the velocity, or a residual at the rounding level of the terms
-    scale = 1e-15 * (float(np.abs(b).max()) + float(cc.max()) + float(np.abs(A @ v).max())) + 1e-300
-    v_tol = 1e-10 * float(eps.min()) + 1e-13 * float(np.abs(v).max())
-    ce = cc * eps
+    v = np.asarray(v0, dtype=float).copy()  # Newton from the start velocity: the first step linearises
+    eps_tol = 1e-10 * float(eps.min())
+    ce, coulomb = cc * eps, cc > 0.0
 
     def phi(x):
         return 0.5 * x @ (A @ x) - b @ x + ce @ _log_cosh(x / eps)
 
-    def phi_size(x):  # the size of phi's terms, which bounds its rounding error
-        return 0.5 * abs(x @ (A @ x)) + abs(b @ x) + ce @ _log_cosh(x / eps)
-
-    for _ in range(max_iter):
-        t = np.tanh(v / eps)
-        g = A @ v + cc * t - b
-        if float(np.abs(g).max()) <= scale:
-            return v
+    t = np.tanh(v / eps)
+    g = A @ v + cc * t - b
+    res = float(np.abs(g).max())
+    for it in range(max_iter):
         step = np.linalg.solve(A + np.diag(cc / eps * (1.0 - t * t)), g)
+        v_tol = eps_tol + 1e-13 * float(np.abs(v).max())
         if float(np.abs(step).max()) <= v_tol:
             return v - step
-        decrease = float(g @ step)  # > 0: the Newton direction descends phi
-        if not decrease > 0.0:  # no descent left at this precision
-            return v
-        f0, alpha = phi(v), 1.0
         trial = v - step
-        if decrease <= 1e-12 * phi_size(v):
-            # phi cannot resolve the decrease in floating point (the last steps of the quadratic
-            # convergence): judge the full Newton step by the residual instead
-            if float(np.abs(A @ trial + cc * np.tanh(trial / eps) - b).max()) >= float(np.abs(g).max()):
-                return v  # converged as far as the precision allows
-        else:
-            # A joint sliding on the flat tail of tanh sees almost no Coulomb curvature, and Newton's
-            # step throws it across zero velocity into the other tail (the classic tanh overshoot):
-            # such a joint is stopped at zero instead, where the next linearisation is accurate.
-            sliding = (np.abs(v) > eps) & (cc > 0.0)
-            while True:
+        cross = coulomb & (trial * v < 0.0) & (np.abs(v) > eps)
+        if cross.any():
+            trial[cross] = 0.0
+        t_trial = np.tanh(trial / eps)
+        g_trial = A @ trial + cc * t_trial - b
+        res_trial = float(np.abs(g_trial).max())
+        if res_trial >= res or 2 * it >= max_iter:
+            decrease = float(g @ step)  # > 0: the Newton direction descends phi
+            f0, alpha = phi(v), 1.0
+            while phi(trial) > f0 - 1e-4 * alpha * decrease:
+                alpha *= 0.5
+                if alpha < 1e-6:  # phi's rounding hides any decrease: v is the minimiser to precision
+                    return v
                 trial = v - alpha * step
-                cross = sliding & (trial * v < 0.0)
+                cross = coulomb & (trial * v < 0.0) & (np.abs(v) > eps)
                 if cross.any():
                     trial[cross] = 0.0
-                if phi(trial) <= f0 - 1e-4 * alpha * decrease:
-                    break
-                alpha *= 0.5
-                if alpha < 1e-6:
-                    # phi's rounding hides the decrease: take the full step if it shrinks the residual
-                    trial = v - step
-                    if float(np.abs(A @ trial + cc * np.tanh(trial / eps) - b).max()) >= float(np.abs(g).max()):
-                        return v  # converged as far as the precision allows
-                    break
-        v = trial
-    if float(np.abs(g).max()) <= 1e7 * scale:  # 1e-8 of the terms: far below anything physical
-        return v
+            t_trial = np.tanh(trial / eps)
+            g_trial = A @ trial + cc * t_trial - b
+            res_trial = float(np.abs(g_trial).max())
+        v, t, g, res = trial, t_trial, g_trial, res_trial
     raise BackendError(f"implicit friction update: Newton's method did not converge in {max_iter} iterations "
-                       f"(expected a residual <= {scale:.3g}, got {float(np.abs(g).max()):.3g})")
+                       f"(expected a Newton step <= {v_tol:.3g} rad/s, got {float(np.abs(step).max()):.3g})")

@@ -1,0 +1,50 @@
+"""Issue 17 section 6: a simulated arm with a light wrist and its URDF friction tracks and identifies.
+
+The xArm7-like arm (tests/data/xarm7_like.urdf: link 7 of 0.2 kg, ZZ7 = 1.4e-4 kg m^2, URDF
+damping 2 and friction 1 on every joint) through the command-line flow of docs/your-arm.md:
+random trajectories for the noise and the estimate, ``collect`` with 0.5 N m sensor noise,
+``identify --noise-from``.  With the explicit friction update (sub-stepped to 0.1 ms, Coulomb
+smoothed over 0.58 rad/s on joint 7) joint 7 missed its reference by 0.3-0.8 rad and FC7 came out
+56 std from the truth; the implicit update tracks to about a milliradian and every estimate is
+within 3 std.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from dynid_env.cli import main
+from dynid_env.experiment.recording import Recording
+
+XARM7 = str(Path(__file__).resolve().parents[1] / "data" / "xarm7_like.urdf")
+
+
+def test_xarm7_like_with_its_urdf_friction_tracks_and_identifies_within_three_sigma(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    common = ["-r", XARM7, "--random", "0.8", "-T", "6", "--rate", "20", "--acceleration-limit", "5", "--quiet"]
+    assert main(["design", *common, "--seed", "1", "-o", "random"]) == 0
+    assert main(["design", *common, "--seed", "5", "-o", "ident"]) == 0
+    assert main(["collect", "random/trajectory.json", "-r", XARM7, "-o", "noise.npz", "--periods", "2",
+                 "--noise-std", "0.5", "--seed", "1", "--quiet"]) == 0
+    assert main(["collect", "ident/trajectory.json", "-r", XARM7, "-o", "ident.npz", "--periods", "4",
+                 "--noise-std", "0.5", "--seed", "2", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "tracking: max |q - q_ref|" in out and "warning" not in out
+    for name in ("noise.npz", "ident.npz"):
+        rec = Recording.load(tmp_path / name)
+        assert rec.metadata["physics_dt"] == 1e-3  # no sub-steps needed
+        q_err = np.abs(rec.q - rec.q_ref).max(axis=0)
+        assert q_err.max() < 3e-3, q_err  # was 0.27 rad (noise) and 0.79 rad (ident) on joint 7
+    assert main(["identify", "ident.npz", "--noise-from", "noise.npz", "-o", "result.json"]) == 0
+    res = json.loads((tmp_path / "result.json").read_text())
+    theta, truth, cov = np.array(res["theta"]), np.array(res["truth"]), np.array(res["cov"])
+    z = (theta - truth) / np.sqrt(np.diag(cov))
+    names = res["param_names"]
+    assert len(z) == 57 and np.abs(z).max() < 3.0, dict(zip(names, np.round(z, 2)))
+    d2 = float((theta - truth) @ np.linalg.solve(cov, theta - truth))
+    assert d2 < 100.0, d2  # chi-square with 57 degrees of freedom: mean 57, 99.9 % quantile 99.6
+    j = names.index("FC7")
+    assert abs(theta[j] - 1.0) < 0.05  # was 0.29
