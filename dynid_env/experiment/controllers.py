@@ -18,7 +18,15 @@ Two controllers:
             \qquad e = q_r - q,
 
   which makes the error dynamics :math:`\ddot e + K_d \dot e + K_p e \approx 0`
-  robot-independent (gains in 1/s² and 1/s).  ``mode="state"`` evaluates
+  robot-independent (gains in 1/s² and 1/s) -- except for viscous friction, which the
+  feedforward compensates at the reference velocity only: the error itself sees
+  :math:`M\ddot e + (F_v + M K_d)\dot e + M K_p e = 0`.  On a light link with large friction
+  (xArm7's wrist: :math:`M = 1.4\cdot10^{-4}` kg m², :math:`F_v = 2` N m s/rad) the slow pole
+  :math:`M K_p / F_v` is 0.06 rad/s: a position error would take 16 s to decay.
+  ``friction_stiffness`` (default on) adds :math:`F_v (K_p/K_d)\,e`, giving
+  :math:`M(s^2 + K_d s + K_p) + F_v (s + K_p/K_d)`, whose poles stay in the left half-plane
+  and between the designed ones and :math:`-K_p/K_d` (15 rad/s by default) whatever
+  :math:`F_v / M` is; a link without friction is unchanged.  ``mode="state"`` evaluates
   :math:`\hat M(q)(\ddot q_r + K_p e + K_d \dot e) + \hat h(q, \dot q)` at the
   measured state instead (textbook computed torque; much slower per step).
 * :class:`PID` -- independent joint PID in N*m/rad, optionally with the model
@@ -47,7 +55,7 @@ def _gains(value, n: int, name: str) -> np.ndarray:
 
 def smooth_coulomb(model, theta, dq, tau, eps) -> np.ndarray:
     r"""``tau`` (the model's inverse dynamics at velocities ``dq``, exact :math:`F_c\operatorname{sgn}`)
-    with the Coulomb term replaced by :math:`F_c	anh(\dot q/arepsilon)` per joint.
+    with the Coulomb term replaced by :math:`F_c\tanh(\dot q/\varepsilon)` per joint.
 
     A simulated arm's friction is smooth near zero velocity (the PyBullet
     backend's ``tanh`` with ``coulomb_eps_per_joint``).  A feedforward with the
@@ -62,6 +70,15 @@ def smooth_coulomb(model, theta, dq, tau, eps) -> np.ndarray:
     fc = theta[model._col("FC")]
     eps = np.broadcast_to(np.asarray(eps, dtype=float), (model.n_dof,))
     return tau + fc * (np.tanh(dq / eps) - np.sign(dq))
+
+
+def _viscous(model, theta) -> np.ndarray:
+    """The viscous-friction coefficients ``FV`` the controller believes in (zeros for a model without them)."""
+    n = model.n_dof
+    if not hasattr(model, "_col") or "FV" not in getattr(model, "per_joint_names", ()):
+        return np.zeros(n)
+    theta = model.theta if theta is None else np.asarray(theta, dtype=float)
+    return np.maximum(np.asarray(theta[model._col("FV")], dtype=float), 0.0)
 
 
 class Controller:
@@ -127,9 +144,14 @@ class ComputedTorque(Controller):
     mode : {"reference", "state"}
         Evaluate the model along the reference (planned once, fast) or at the
         measured state every step (slow: a model evaluation per step).
+    friction_stiffness : bool
+        In ``"reference"`` mode, add ``FV * kp / kd * e`` with the model's viscous friction
+        (see the module docstring; ``"state"`` mode cancels the friction at the measured velocity
+        instead).
     """
 
-    def __init__(self, model, *, kp=900.0, kd=60.0, theta=None, mode: str = "reference") -> None:
+    def __init__(self, model, *, kp=900.0, kd=60.0, theta=None, mode: str = "reference",
+                 friction_stiffness: bool = True) -> None:
         self.model = model
         self.n_dof = model.n_dof
         self.kp = _gains(kp, self.n_dof, "kp")
@@ -138,6 +160,12 @@ class ComputedTorque(Controller):
         if mode not in ("reference", "state"):
             raise InputError(f"mode must be 'reference' or 'state', got {mode!r}")
         self.mode = mode
+        self.friction_stiffness = bool(friction_stiffness)
+        self._kf = 0.0
+        if self.friction_stiffness and mode == "reference":
+            fv = _viscous(model, theta)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self._kf = np.where(self.kd > 0, fv * self.kp / self.kd, 0.0)
 
     #: reference samples per model evaluation in :meth:`plan` (bounds the regressor's memory:
     #: a 7-joint mass matrix over 20 000 samples at once would need over a gigabyte)
@@ -160,13 +188,14 @@ class ComputedTorque(Controller):
         e = self.q_ref[k] - q
         de = self.dq_ref[k] - dq
         if self.mode == "reference":
-            return self._tau_ff[k] + self._M[k] @ (self.kp * e + self.kd * de)
+            return self._tau_ff[k] + self._M[k] @ (self.kp * e + self.kd * de) + self._kf * e
         v = self.ddq_ref[k] + self.kp * e + self.kd * de
         tau = self.model.inverse_dynamics(q, dq, v, self.theta)[0]
         return smooth_coulomb(self.model, self.theta, dq, tau, self._coulomb_eps())
 
     def __repr__(self) -> str:
-        return f"ComputedTorque(kp={self.kp.tolist()}, kd={self.kd.tolist()}, mode={self.mode!r})"
+        extra = "" if self.friction_stiffness else ", friction_stiffness=False"
+        return f"ComputedTorque(kp={self.kp.tolist()}, kd={self.kd.tolist()}, mode={self.mode!r}{extra})"
 
 
 class PID(Controller):

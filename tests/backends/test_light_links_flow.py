@@ -48,3 +48,40 @@ def test_xarm7_like_with_its_urdf_friction_tracks_and_identifies_within_three_si
     assert d2 < 100.0, d2  # chi-square with 57 degrees of freedom: mean 57, 99.9 % quantile 99.6
     j = names.index("FC7")
     assert abs(theta[j] - 1.0) < 0.05  # was 0.29
+
+
+def test_computed_torque_keeps_its_stiffness_on_a_friction_dominated_link(tmp_path):
+    """A 1.4e-4 kg m^2 rotor with Fv = 2 N m s/rad, held at 0 from a 10 mrad error at 1 kHz.
+
+    The inertia-scaled PD alone gives M ë + (Fv + M kd) ė + M kp e = 0: a slow pole at
+    M kp / Fv = 0.06 rad/s, the error barely moves in 0.5 s.  friction_stiffness adds Fv kp/kd e:
+    the slow pole is then near -kp/kd = -15 rad/s, exp(-7.5) after 0.5 s.
+    """
+    import warnings
+
+    from dynid_env.backends.pybullet_backend import PyBulletBackend
+    from dynid_env.experiment.controllers import ComputedTorque
+    from dynid_env.model.robots import load_robot
+    from test_implicit_friction import rotor_urdf
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = load_robot(rotor_urdf(tmp_path, inertia=1.4e-4, damping=2.0, friction=0.0))
+    k = 500
+    ref = (np.arange(k) * 1e-3, np.zeros((k, 1)), np.zeros((k, 1)), np.zeros((k, 1)))
+    final = {}
+    for stiff in (False, True):
+        ctrl = ComputedTorque(model, friction_stiffness=stiff)
+        ctrl.plan(*ref, 1e-3)
+        with PyBulletBackend(model=model) as b:
+            s = b.reset([0.01])
+            errs = []
+            for i in range(k):
+                s = b.step(ctrl(i, s.q, s.dq))
+                errs.append(-s.q[0])
+        errs = np.abs(errs)
+        assert np.all(np.diff(errs) <= 1e-12)  # monotone decay, no ringing, in both cases
+        final[stiff] = errs[-1]
+    assert final[False] > 0.9 * 0.01  # 0.06 rad/s: exp(-0.03)
+    assert final[True] < 0.01 * np.exp(-7.5) * 1.5
+    assert "friction_stiffness=False" in repr(ComputedTorque(model, friction_stiffness=False))
