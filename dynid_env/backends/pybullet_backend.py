@@ -9,24 +9,38 @@ The arm (any fixed-base URDF, ``planar2`` by default) is loaded with
 ``URDF_USE_INERTIA_FROM_FILE`` into a private :class:`~dynid_env.backends.bullet.client.PrivateBulletClient`
 (so several backends coexist in one process).  PyBullet's default velocity
 motors are disabled (``VELOCITY_CONTROL`` with ``force=0``) and every link and
-joint damping is zeroed, so the only dissipation is the friction we add.  At
-every physics step (default 1 kHz) the link receives
+joint damping is zeroed, so the only dissipation is the friction we add (the model's ``FV``/``FC``
+parameters: a URDF's ``<dynamics damping friction>``).  At every physics step (default 1 kHz)
+the link receives
 
 .. math::
 
-    \tau_{link} = \operatorname{sat}(\tau_{cmd}) - \bigl(F_v\,\dot q + F_c \tanh(\dot q / \varepsilon)\bigr)
+    \tau_{link} = \operatorname{sat}(\tau_{cmd}) - \bigl(F_v\,\dot q^* + F_c \tanh(\dot q^* / \varepsilon)\bigr)
 
-with :math:`F_v, F_c` the model's ``FV``/``FC`` parameters.  The Coulomb term
-is smoothed by ``tanh`` because PyBullet integrates explicitly: a discontinuous
-:math:`\operatorname{sgn}` would chatter at zero velocity.  The smoothing is
-stiction-free (the arm never sticks).  Its velocity scale is chosen per joint:
-``coulomb_eps`` :math:`\varepsilon` (default 0.003 rad/s) is a floor, raised
-for the joints that need it until the linearised explicit update
-:math:`\dot q^+ = (I - \Delta t\,M^{-1}\operatorname{diag}(F_c/\varepsilon))\,\dot q`
-has gain at most :attr:`PyBulletBackend.FRICTION_GAIN_LIMIT` (1.5; 2 is the
-stability limit) over 64 sampled configurations, so that an arm at rest does
-not chatter (planar2: :math:`\varepsilon = (0.0051, 0.0083)` rad/s).  The
-sensor model below makes this choice invisible to identification.
+with :math:`\dot q^*` chosen by ``friction_update`` (:attr:`PyBulletBackend.friction_update`):
+
+* ``"explicit"``: :math:`\dot q^* = \dot q`, the velocity at the step's start.  Stable only while
+  the linearised update :math:`\dot q^+ = (I - \Delta t\,M^{-1}\operatorname{diag}(F_v + F_c/\varepsilon))\,\dot q`
+  has gain below 2: the physics is sub-stepped until the viscous part is at most
+  ``FRICTION_GAIN_LIMIT / 2`` (:meth:`_stable_substeps`) and the Coulomb velocity scale
+  ``coulomb_eps`` (default 0.003 rad/s, a floor) is raised per joint until the whole gain is at
+  most :attr:`PyBulletBackend.FRICTION_GAIN_LIMIT` (1.5) over 64 sampled configurations
+  (:meth:`_stable_eps`; planar2: :math:`\varepsilon = (0.0051, 0.0083)` rad/s).
+* ``"implicit"``: :math:`\dot q^* = \dot q^+`, the velocity at the step's end (backward Euler):
+  PyBullet's mass matrix and bias torques at the current state give the step PyBullet will take,
+  :math:`\dot q^+ = \dot q + \Delta t\,M^{-1}(\tau_{link} - h)`, and
+  :func:`~dynid_env.backends.bullet.friction.backward_euler_velocity` solves it with the friction
+  at :math:`\dot q^+` -- unconditionally stable, one physics step per millisecond and
+  :math:`\varepsilon` at its floor whatever the link's inertia.
+* ``"auto"`` (default): explicit where that is stable and accurate as it is (viscous gain at
+  most ``FRICTION_GAIN_LIMIT / 2`` at the physics period, no :math:`\varepsilon` raised beyond
+  ``AUTO_EPS_RATIO`` (10) times the floor: planar2, kuka_iiwa), implicit otherwise (light links
+  with large friction: xarm6's and an xArm7's wrists, whose :math:`I/F_v` of ~70 us is far below
+  the 1 ms step).
+
+The Coulomb term is smoothed by ``tanh`` because a discontinuous :math:`\operatorname{sgn}`
+cannot be integrated.  The sensor model below makes the smoothing and the choice of update
+invisible to identification.
 
 The simulated arm follows the model: ``PyBulletBackend(model=robot.with_theta(theta))``
 simulates the masses, centres of mass and full inertia tensors of ``theta`` (a temporary
@@ -47,13 +61,16 @@ Sensors
   :math:`\operatorname{sgn}`) predicts for the simulated motion:
 
   .. math:: \tau_{sensor} = \operatorname{sat}(\tau_{cmd})
-            + F_c\bigl(\operatorname{sgn}\dot q - \tanh(\dot q/\varepsilon)\bigr)
+            - \bigl(F_v\,\dot q^* + F_c \tanh(\dot q^*/\varepsilon)\bigr)
+            + \bigl(F_v\,\dot q + F_c \operatorname{sgn}\dot q\bigr)
 
   i.e. the torque that moved the links (:math:`\operatorname{sat}(\tau_{cmd})`
-  minus the simulator's friction) plus the model's friction.  The ``tanh``
-  regularisation is a numerical device of the simulator, not a property of the
-  arm: it perturbs the motion slightly near velocity reversals but never the
-  torque-motion relation that identification relies on.  Away from
+  minus the simulator's friction) plus the model's friction at the state the reading belongs
+  to (the step's start); with the explicit update
+  :math:`\operatorname{sat}(\tau_{cmd}) + F_c(\operatorname{sgn}\dot q - \tanh(\dot q/\varepsilon))`.
+  The ``tanh`` regularisation is a numerical device of the simulator, not a
+  property of the arm: it perturbs the motion slightly near velocity reversals but never the
+  torque-motion relation that identification relies on.  With the explicit update, away from
   :math:`|\dot q| \lesssim 3\varepsilon` the reading equals the saturated
   command.  Then seeded Gaussian noise (``torque_noise_std``, N*m, per joint)
   and a constant ``torque_bias`` are added.  Over a control step with several
@@ -140,8 +157,8 @@ class PyBulletBackend(Backend):
         Open PyBullet's GUI instead of DIRECT (only one GUI per process).
     physics_dt, control_dt : float
         Physics and control periods in s (defaults: ``control_dt`` 1e-3; ``physics_dt``
-        ``control_dt / k`` with the fewest sub-steps ``k`` that make it at most 1 ms and
-        keep the explicit viscous-friction update stable, see :meth:`_stable_substeps`);
+        ``control_dt / k`` with the fewest sub-steps ``k`` that make it at most 1 ms and,
+        with the explicit friction update, keep it stable, see :meth:`_stable_substeps`);
         ``control_dt`` must be a whole multiple of ``physics_dt``.
     torque_noise_std, torque_bias : float or array of shape (n_dof,)
         Torque-sensor noise standard deviation and constant bias (N*m).
@@ -157,6 +174,9 @@ class PyBulletBackend(Backend):
     coulomb_eps : float
         Smallest velocity scale (rad/s) of the ``tanh`` Coulomb friction; the
         scale used per joint is :attr:`coulomb_eps_per_joint`.
+    friction_update : {"auto", "explicit", "implicit"}
+        How each physics step's friction is computed (see the module docstring);
+        :attr:`friction_update` holds the one in use.
     seed : int, optional
         Seed of the sensor-noise generator (``reset(seed=...)`` re-seeds it).
     """
