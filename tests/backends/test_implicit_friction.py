@@ -166,3 +166,20 @@ def test_sensor_reads_the_models_torque_at_the_state_it_belongs_to(xarm7):
             # the friction applied is the friction at the step's end velocity (backward Euler)
             np.testing.assert_allclose(new.truth["tau_friction"], fv * dq_end + fc * np.tanh(dq_end / eps), atol=1e-9)
             state = new
+
+
+def test_auto_keeps_the_explicit_update_where_it_is_stable_as_it_is(planar2, kuka):
+    """planar2 and kuka_iiwa keep the cheap explicit update (one 1 ms step, eps as before); a light
+    wrist with large friction gets the implicit one."""
+    with PyBulletBackend(model=planar2) as b:
+        assert b.friction_update == "explicit" and b.physics_dt == pytest.approx(1e-3)
+        np.testing.assert_allclose(b.coulomb_eps_per_joint, [0.0051, 0.0083], atol=2e-4)
+    with PyBulletBackend(model=kuka) as b:
+        assert b.friction_update == "explicit" and b.physics_dt == pytest.approx(1e-3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        xarm6 = load_robot("xarm6")
+    for model in (xarm6, load_robot(XARM7)):
+        with PyBulletBackend(model=model) as b:
+            assert b.friction_update == "implicit" and b.physics_dt == pytest.approx(1e-3)
+            np.testing.assert_array_equal(b.coulomb_eps_per_joint, 3e-3)
