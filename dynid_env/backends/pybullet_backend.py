@@ -386,7 +386,7 @@ class PyBulletBackend(Backend):
                                                                                            p.JOINT_PRISMATIC)]
         self._n_full = len(dofs)
         self._chain_pos = [dofs.index(j) for j in self._idx]
-        self._whole = self._chain_pos == list(range(self._n))  # no locked joints: no index maps
+        self._whole = self._chain_pos == list(range(self._n)) and self._n_full == self._n  # no locked joints
         self._mass_matrix_pb = functools.partial(p.calculateMassMatrix, body, physicsClientId=cid)
         self._bias_pb = functools.partial(p.calculateInverseDynamics, body, physicsClientId=cid)
         from dynid_env.backends.bullet.reference import inverse_dynamics_gravity

@@ -183,3 +183,36 @@ def test_auto_keeps_the_explicit_update_where_it_is_stable_as_it_is(planar2, kuk
         with PyBulletBackend(model=model) as b:
             assert b.friction_update == "implicit" and b.physics_dt == pytest.approx(1e-3)
             np.testing.assert_array_equal(b.coulomb_eps_per_joint, 3e-3)
+
+
+def test_implicit_update_with_locked_joints_off_the_chain():
+    """xarm6 with its gripper merged into link 6: the six gripper joints are locked (held at 0 by
+    PyBullet motors), so the mass matrix and bias torques PyBullet gives have 12 degrees of freedom,
+    of which the update takes the chain's block.  The locked joints' motors act through PyBullet's
+    constraint solver, outside that prediction, so the sensor relation is approximate here with
+    either update (the explicit one is further off)."""
+    import os
+
+    import pybullet_data
+
+    path = os.path.join(pybullet_data.getDataPath(), "xarm", "xarm6_with_gripper.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = load_robot(path, tip_link="link6", beyond_tip="merge")
+    q0 = np.full(6, 0.3)
+    hold = model.inverse_dynamics(q0[None], np.zeros((1, 6)), np.zeros((1, 6)))[0]
+    worst = {}
+    for update in ("implicit", "explicit"):
+        with PyBulletBackend(model=model, friction_update=update) as b:
+            assert len(b._locked) == 6 and b.friction_update == update
+            state = b.reset(q0)
+            err = 0.0
+            for k in range(200):
+                new = b.step(hold + 0.5 * np.sin(0.02 * k + np.arange(6)))
+                tau = model.inverse_dynamics(state.truth["q"][None], state.truth["dq"][None],
+                                             new.truth["ddq"][None])[0]
+                err = max(err, float(np.abs(new.tau_measured - tau).max()))
+                state = new
+            assert np.all(np.isfinite(state.truth["dq"])) and np.abs(state.truth["dq"]).max() < 1.0
+            worst[update] = err
+    assert worst["implicit"] < worst["explicit"], worst
