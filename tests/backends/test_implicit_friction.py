@@ -216,3 +216,32 @@ def test_implicit_update_with_locked_joints_off_the_chain():
             assert np.all(np.isfinite(state.truth["dq"])) and np.abs(state.truth["dq"]).max() < 1.0
             worst[update] = err
     assert worst["implicit"] < worst["explicit"], worst
+
+
+def test_implicit_update_on_a_base_with_a_tilted_inertial(tmp_path):
+    """PyBullet's inverse dynamics takes a fixed base as oriented like its inertial frame
+    (bullet/reference.py); the update corrects the gravity it passes, so the predicted step is the
+    step PyBullet takes: the friction applied is the friction at the end velocity, to rounding."""
+    path = tmp_path / "tilted.urdf"
+    path.write_text("""<?xml version="1.0"?>
+<robot name="tilted">
+  <link name="base"><inertial><origin xyz="0 0 0" rpy="0.4 0.3 0.2"/><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.025"/></inertial></link>
+  <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="0.3"/>
+    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
+  <joint name="j" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit effort="100" lower="-1000" upper="1000" velocity="100"/>
+    <dynamics damping="2.0" friction="0.5"/></joint>
+</robot>
+""")
+    model = load_robot(str(path))
+    with PyBulletBackend(model=model, friction_update="implicit") as b:
+        assert b._id_gravity is not None  # the tilt is there and corrected
+        state = b.reset([0.3], [0.0])
+        for _ in range(200):
+            new = b.step([0.1])
+            dq = new.truth["dq"]
+            np.testing.assert_allclose(new.truth["tau_friction"], 2.0 * dq + 0.5 * np.tanh(dq / 3e-3), atol=1e-9)
+            tau = model.inverse_dynamics(state.truth["q"][None], state.truth["dq"][None], new.truth["ddq"][None])[0]
+            np.testing.assert_allclose(new.tau_measured, tau, atol=1e-9)
+            state = new
