@@ -238,7 +238,7 @@ class PyBulletBackend(Backend):
         if update not in _FRICTION_UPDATES:
             raise InputError(f"friction_update must be one of {_FRICTION_UPDATES}, got {update!r}")
         if update == "auto":
-            update = self._auto_update(user_dt="physics_dt" in options)
+            update = self._auto_update()
         #: "explicit" or "implicit": how the friction torque of each physics step is computed
         self.friction_update = update
         if update == "explicit":
@@ -321,7 +321,7 @@ class PyBulletBackend(Backend):
         d = np.sqrt(d2)
         return np.linalg.eigvalsh(d[:, None] * self._sampled_inverse_mass() * d[None, :])[:, -1]
 
-    def _auto_update(self, *, user_dt: bool) -> str:
+    def _auto_update(self) -> str:
         """``"explicit"`` where the explicit friction update is stable and accurate at the physics
         period as it is, ``"implicit"`` where it would need sub-steps or a Coulomb smoothing scale
         above ``AUTO_EPS_RATIO * coulomb_eps`` (a light link with large friction, xarm6's wrist)."""
@@ -375,6 +375,8 @@ class PyBulletBackend(Backend):
             # the Coulomb joint contributing most to the worst eigenvector gets a larger scale
             vec = np.linalg.eigh(d[:, None] * m_inv[worst] * d[None, :])[1][:, -1]
             share = vec ** 2 * (self._fc > 0)
+            if not share.max() > 0:  # the worst mode is viscous only: no Coulomb scale can help
+                break
             eps_j = eps_j * (1.0 + share / share.max() * (gain[worst] / self.FRICTION_GAIN_LIMIT - 1.0))
         return eps_j
 
