@@ -3,10 +3,11 @@
 The xArm7-like arm (tests/data/xarm7_like.urdf: link 7 of 0.2 kg, ZZ7 = 1.4e-4 kg m^2, URDF
 damping 2 and friction 1 on every joint) through the command-line flow of docs/your-arm.md:
 random trajectories for the noise and the estimate, ``collect`` with 0.5 N m sensor noise,
-``identify --noise-from``.  With the explicit friction update (sub-stepped to 0.1 ms, Coulomb
-smoothed over 0.58 rad/s on joint 7) joint 7 missed its reference by 0.3-0.8 rad and FC7 came out
-56 std from the truth; the implicit update tracks to about a milliradian and every estimate is
-within 3 std.
+``identify --noise-from``.  With the explicit friction update this test's runs had (before the
+implicit update; sub-steps of 0.1 ms, Coulomb smoothed over 0.58 rad/s on joint 7) joint 7 off
+its reference by 0.32 rad (noise run) and 0.51 rad, FC7 = 0.15 for 1.0 (40 std off) and a
+squared Mahalanobis distance of 2385; now 0.11 mrad at most, max |z| 2.02, distance² 53.8 for
+57 parameters.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def test_xarm7_like_with_its_urdf_friction_tracks_and_identifies_within_three_si
         rec = Recording.load(tmp_path / name)
         assert rec.metadata["physics_dt"] == 1e-3  # no sub-steps needed
         q_err = np.abs(rec.q - rec.q_ref).max(axis=0)
-        assert q_err.max() < 3e-3, q_err  # was 0.27 rad (noise) and 0.79 rad (ident) on joint 7
+        assert q_err.max() < 3e-3, q_err  # was 0.32 rad (noise) and 0.51 rad (ident) on joint 7
     assert main(["identify", "ident.npz", "--noise-from", "noise.npz", "-o", "result.json"]) == 0
     res = json.loads((tmp_path / "result.json").read_text())
     theta, truth, cov = np.array(res["theta"]), np.array(res["truth"]), np.array(res["cov"])
@@ -47,7 +48,7 @@ def test_xarm7_like_with_its_urdf_friction_tracks_and_identifies_within_three_si
     d2 = float((theta - truth) @ np.linalg.solve(cov, theta - truth))
     assert d2 < 100.0, d2  # chi-square with 57 degrees of freedom: mean 57, 99.9 % quantile 99.6
     j = names.index("FC7")
-    assert abs(theta[j] - 1.0) < 0.05  # was 0.29
+    assert abs(theta[j] - 1.0) < 0.05  # was 0.15
 
 
 def test_computed_torque_keeps_its_stiffness_on_a_friction_dominated_link(tmp_path):
