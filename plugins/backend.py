@@ -112,10 +112,11 @@ class BackendState:
 #: Read-only facts a backend may offer (``None`` when it has no such thing), each a
 #: documented attribute of :class:`Backend`.  Wrappers forward exactly these.
 FACTS: tuple[str, ...] = ("physics_dt", "torque_noise_std", "torque_bias", "position_noise_std", "encoder_counts",
-                          "coulomb_eps", "coulomb_eps_per_joint", "velocity_source", "robot", "address", "stats")
+                          "coulomb_eps", "coulomb_eps_per_joint", "velocity_source", "friction_update", "robot", "address",
+                          "stats")
 #: The facts :func:`~dynid_env.experiment.runner.run_experiment` writes into a recording's metadata.
 RECORDED_FACTS: tuple[str, ...] = ("physics_dt", "torque_noise_std", "torque_bias", "position_noise_std",
-                                   "encoder_counts", "coulomb_eps_per_joint", "velocity_source")
+                                   "encoder_counts", "coulomb_eps_per_joint", "velocity_source", "friction_update")
 
 
 class Backend(abc.ABC):
@@ -156,6 +157,8 @@ class Backend(abc.ABC):
     coulomb_eps_per_joint: Any = None
     #: Where ``state.dq`` comes from (``"simulator"``, ``"difference"``, ``"none"``, ...).
     velocity_source: Any = None
+    #: How a simulator integrates the joint friction (``"explicit"`` or ``"implicit"``, PyBullet backend).
+    friction_update: Any = None
     #: Name of the robot the controller reports (network bridge).
     robot: Any = None
     #: ``(host, port)`` of the controller (network bridge).

@@ -99,7 +99,7 @@ def _check_contract_attributes(backend, n: int, dt: float) -> None:
                 _fail(backend, f"{fact} must be None or a number > 0, got {value!r}")
             if fact == "physics_dt" and value > dt * (1 + 1e-9):
                 _fail(backend, f"physics_dt={value} must not exceed control_dt={dt}")
-        elif fact in ("velocity_source", "robot"):
+        elif fact in ("velocity_source", "friction_update", "robot"):
             if not isinstance(value, str):
                 _fail(backend, f"{fact} must be None or a str, got {value!r}")
         elif fact == "address":

@@ -183,6 +183,10 @@ def test_auto_keeps_the_explicit_update_where_it_is_stable_as_it_is(planar2, kuk
         with PyBulletBackend(model=model) as b:
             assert b.friction_update == "implicit" and b.physics_dt == pytest.approx(1e-3)
             np.testing.assert_array_equal(b.coulomb_eps_per_joint, 3e-3)
+            # the update in use is a backend fact, so a recording says how its arm was simulated
+            from dynid_env.experiment.runner import _backend_metadata
+
+            assert _backend_metadata(b)["friction_update"] == "implicit"
 
 
 def test_implicit_update_with_locked_joints_off_the_chain():
