@@ -13,7 +13,8 @@ setup(
         Extension(
             "dynid_env.model._regressor_kernel",
             sources=["dynid_env/model/_regressor_kernel.c"],
-            depends=["dynid_env/model/_regressor_kernel_body.h", "dynid_env/model/_regressor_kernel_info.h"],
+            depends=["dynid_env/model/_regressor_kernel_body.h", "dynid_env/model/_regressor_kernel_info.h",
+                     "dynid_env/model/_regressor_kernel_adjoint.h"],
             optional=True,
             py_limited_api=True,
         )

@@ -57,11 +57,25 @@ class PeakConstraints:
         self.h = p.period / p.t_fine.shape[0]
         self.n_rows = len(self.signals) * self.n_peaks
         self._key = None
+        # the distinct (joint, kind) signals once (both sides of a limit share them): one batched
+        # product per evaluation instead of one per side
+        pairs = sorted({(j, k) for (j, k, _, _) in self.signals})
+        self._pair = np.array([pairs.index((j, k)) for (j, k, _, _) in self.signals], dtype=int)
+        self._pair_joint = np.array([j for j, _ in pairs], dtype=int)
+        self._Pu = np.stack([p.P_fine[j][k] for j, k in pairs]) if pairs else self.P             # (n_pair, Mf, nz)
+        k = self.n_peaks
+        self._Zrep = np.repeat(self.Zs, k, axis=0)                                                # (n_sig*K, 2N+1, nz)
+        self._row_joint = np.repeat(self.joint, k)
+        self._row_kind = np.repeat(self.kind, k)
+        self._harm = 2.0 * np.pi / p.period * np.arange(1, p.n_harmonics + 1)
 
     def fine_values(self, z) -> np.ndarray:
         """``sign * s(t) / bound`` on the fine grid, shape (n_sig, M_fine) (feasible where <= 1)."""
-        zs = np.asarray(z, dtype=float).reshape(self.problem.n_dof, -1)[self.joint]   # (n_sig, nz)
-        return np.einsum("smz,sz->sm", self.P, zs)
+        zs = np.asarray(z, dtype=float).reshape(self.problem.n_dof, -1)
+        if not self.signals:
+            return np.zeros((0, self.P.shape[1]))
+        u = np.matmul(self._Pu, zs[self._pair_joint][:, :, None])[:, :, 0]                  # (n_pair, Mf)
+        return u[self._pair] * self.scale[:, None]
 
     def max_violation(self, z) -> float:
         return float(self.fine_values(z).max(initial=-np.inf)) - 1.0 if self.signals else -1.0
@@ -73,29 +87,48 @@ class PeakConstraints:
         p = self.problem
         v = self.fine_values(z)
         n_sig, mf = v.shape
-        left, right = np.roll(v, 1, axis=1), np.roll(v, -1, axis=1)
-        is_max = (v >= left) & (v > right)
-        score = np.where(is_max, v, -np.inf)
         k = min(self.n_peaks, mf)
-        top = np.argpartition(-score, k - 1, axis=1)[:, :k]                     # (n_sig, K)
+        # local maxima (periodic grid): few per signal, ranked per signal by value
+        left = np.concatenate([v[:, -1:], v[:, :-1]], axis=1)
+        right = np.concatenate([v[:, 1:], v[:, :1]], axis=1)
+        sig_i, idx = np.nonzero((v >= left) & (v > right))
+        vals = v[sig_i, idx]
+        order = np.lexsort((-vals, sig_i))
+        sig_i, idx = sig_i[order], idx[order]
+        start = np.searchsorted(sig_i, np.arange(n_sig))
+        count = np.bincount(sig_i, minlength=n_sig)
+        rank = np.arange(k)[None, :]
+        # pad with the lowest kept peak of the signal (its global maximum always is one)
+        pos = start[:, None] + np.minimum(rank, np.maximum(np.minimum(count, k) - 1, 0)[:, None])
+        top = np.where(count[:, None] > 0, idx[np.minimum(pos, max(idx.size - 1, 0))] if idx.size else 0, 0)
+        # rows in time order: a row keeps its peak while the ranking of the peaks changes
+        top = np.sort(top, axis=1)                                                            # (n_sig, K)
         rows_sig = np.arange(n_sig)[:, None]
-        valid = np.isfinite(score[rows_sig, top])
-        # pad with the lowest valid peak of the signal (its global maximum always is one)
-        low = np.where(valid, score[rows_sig, top], np.inf).argmin(axis=1)
-        top = np.where(valid, top, top[np.arange(n_sig), low][:, None])
         a, c, b = left[rows_sig, top], v[rows_sig, top], right[rows_sig, top]
         curv = a - 2 * c + b
         with np.errstate(divide="ignore", invalid="ignore"):
             delta = np.where(curv < 0, 0.5 * (a - b) / curv, 0.0)
         delta = np.clip(delta, -0.5, 0.5)
-        t = (top + delta) * self.h                                               # (n_sig, K)
-        bases = fourier_basis(t.reshape(-1), p.n_harmonics, p.period)           # 3 x (n_sig*K, 2N+1)
-        B = np.stack(bases)[np.repeat(self.kind, k), np.arange(n_sig * k)]      # (n_sig*K, 2N+1)
-        rows = np.einsum("rc,rcz->rz", B, np.repeat(self.Zs, k, axis=0))       # d peak / d z_j
-        zs = np.asarray(z, dtype=float).reshape(p.n_dof, -1)[np.repeat(self.joint, k)]
+        t = ((top + delta) * self.h).reshape(-1)                                              # (n_sig*K,)
+        B = self._basis_rows(t)                                                               # (n_sig*K, 2N+1)
+        rows = np.matmul(B[:, None, :], self._Zrep)[:, 0, :]                                  # d peak / d z_j
+        zs = np.asarray(z, dtype=float).reshape(p.n_dof, -1)[self._row_joint]
         val = np.einsum("rz,rz->r", rows, zs)
         self._key, self._val, self._rows = key, val, rows
         return val, rows
+
+    def _basis_rows(self, t) -> np.ndarray:
+        """Row ``r`` of the Fourier basis of kind ``self._row_kind[r]`` at ``t[r]`` (see
+        :func:`~dynid_env.trajectory.fourier.fourier_basis`), without the other two kinds."""
+        wl = self._harm
+        ph = t[:, None] * wl[None, :]
+        s, c = np.sin(ph), np.cos(ph)
+        kind = self._row_kind[:, None]
+        # q: [ s/(wl), -c/(wl), 1 ];  dq: [ c, s, 0 ];  ddq: [ -wl s, wl c, 0 ]
+        fa = np.where(kind == 0, s / wl, np.where(kind == 1, c, -wl * s))
+        fb = np.where(kind == 0, -c / wl, np.where(kind == 1, s, wl * c))
+        last = (self._row_kind == 0).astype(float)[:, None]
+        return np.concatenate([fa, fb, last], axis=1)
 
     def fun(self, v) -> np.ndarray:
         val, _ = self._peaks(v[:self.problem.n_z])

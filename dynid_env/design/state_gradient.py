@@ -11,6 +11,12 @@ derivatives ``D`` (3n x the size of Y) are never stored, and for a base-paramete
 standard regressor is used with ``G`` scattered onto the kept columns (no copy of the
 complex regressor's columns).  This is what makes one gradient of a 7-joint D-optimal
 design cost about one batched regressor call.
+
+With the compiled kernel (revolute chains) ``h`` comes from its reverse mode instead
+(:func:`~dynid_env.model.compiled_regressor.compiled_state_gradient`): the adjoint of the
+Newton--Euler recursion gives all ``3n`` sums per sample for about three real regressor
+evaluations -- 10-20x less than the ``3n`` complex-step copies, equal to them to rounding
+(``tests/design/test_regressor_derivatives.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ def state_gradient(model, q, dq, ddq, G, *, sign_eps: float) -> np.ndarray:
     m, n = q.shape
     G = np.asarray(G, dtype=float).reshape(m, n, -1)
     from dynid_env.model.base_parameters import BaseParameterModel
+    from dynid_env.model.compiled_regressor import compiled_state_gradient
     from dynid_env.model.robot_model import RobotModel
 
     regressor = model.regressor
@@ -35,7 +42,14 @@ def state_gradient(model, q, dq, ddq, G, *, sign_eps: float) -> np.ndarray:
         Gs = np.zeros((m, n, int(model.model.n_params)))
         Gs[:, :, np.asarray(model.index)] = G
         regressor, G = model.model.regressor, Gs
-    elif not isinstance(model, RobotModel):
+        h = compiled_state_gradient(model.model, q, dq, ddq, G, sign_eps=sign_eps)
+        if h is not None:
+            return h
+    elif isinstance(model, RobotModel):
+        h = compiled_state_gradient(model, q, dq, ddq, G, sign_eps=sign_eps)
+        if h is not None:
+            return h
+    else:
         # any other linear model (the paper's closed form, a third party's): its own state derivatives
         from dynid_env.model.regressor_derivatives import regressor_state_derivatives
 

@@ -60,6 +60,7 @@
 #undef COS
 #undef TANH_OVER
 #undef SIGN
+#include "_regressor_kernel_adjoint.h"
 
 /* complex input in the complex-step regime: a dual number, exact to first
  * order in the imaginary part (the terms dropped are O(im^2) relative, below
@@ -169,6 +170,59 @@ static PyObject *rnea_regressor_dual(PyObject *self, PyObject *args)
     return run(args, "y*y*y*y*y*w*ii|di:rnea_regressor_dual", 2);
 }
 
+/* rnea_state_gradient(consts, gravity, q, dq, ddq, G, h, n_dof, n_per_joint, sign_eps, flags): h (M, 3n) =
+ * d sum(G .* Y) / d(q, dq, ddq) per sample, revolute joints only (see _regressor_kernel_adjoint.h). */
+static PyObject *rnea_state_gradient(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_buffer consts, grav, q, dq, ddq, G, h;
+    int n, npj, flags = 0;
+    double sign_eps = 0.0;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*w*ii|di:rnea_state_gradient", &consts, &grav, &q, &dq, &ddq, &G, &h,
+                          &n, &npj, &sign_eps, &flags))
+        return NULL;
+    PyObject *result = NULL;
+    double *work = NULL;
+    const int need = 12 + (flags & 1) + ((flags >> 1) & 1);
+    if (n < 1 || npj != need || flags < 0 || flags > 3) {
+        PyErr_Format(PyExc_ValueError,
+                     "rnea_state_gradient: need n_dof >= 1, flags in 0..3 and n_per_joint == %d for flags %d; got %d, %d",
+                     need, flags, n, npj);
+        goto done;
+    }
+    const Py_ssize_t m = q.len / ((Py_ssize_t)sizeof(double) * n);
+    const Py_ssize_t N = (Py_ssize_t)n * npj;
+    if (check_len("consts", &consts, (Py_ssize_t)NCONST * n) || check_len("gravity", &grav, 3)
+        || check_len("q", &q, m * n) || check_len("dq", &dq, m * n) || check_len("ddq", &ddq, m * n)
+        || check_len("G", &G, m * n * N) || check_len("h", &h, m * 3 * n))
+        goto done;
+    for (int j = 0; j < n; j++)
+        if (((const double *)consts.buf)[NCONST * j + 33] != 0.0) {
+            PyErr_SetString(PyExc_ValueError, "rnea_state_gradient: revolute joints only");
+            goto done;
+        }
+    work = malloc(sizeof(double) * 2 * NWORK * (size_t)n);
+    if (work == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    adjoint_samples(m, n, npj, sign_eps, flags, consts.buf, grav.buf, q.buf, dq.buf, ddq.buf, G.buf, h.buf, work,
+                    work + NWORK * n);
+    Py_END_ALLOW_THREADS
+    result = Py_NewRef(Py_None);
+done:
+    free(work);
+    PyBuffer_Release(&consts);
+    PyBuffer_Release(&grav);
+    PyBuffer_Release(&q);
+    PyBuffer_Release(&dq);
+    PyBuffer_Release(&ddq);
+    PyBuffer_Release(&G);
+    PyBuffer_Release(&h);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"rnea_regressor", rnea_regressor, METH_VARARGS,
      "rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint, sign_eps=0, flags=0): fill out."},
@@ -176,6 +230,9 @@ static PyMethodDef methods[] = {
      "The same for complex128 q, dq, ddq, out, exact to first order in the imaginary parts (complex step)."},
     {"information_row", information_row, METH_VARARGS,
      "information_row(ws, q, dq_prev, dq) -> gain: one control step of the env's information reward."},
+    {"rnea_state_gradient", rnea_state_gradient, METH_VARARGS,
+     "rnea_state_gradient(consts, gravity, q, dq, ddq, G, h, n_dof, n_per_joint, sign_eps=0, flags=0): "
+     "h (M, 3n) = d sum(G * Y) / d(q, dq, ddq) per sample (reverse mode, revolute joints)."},
     {NULL, NULL, 0, NULL},
 };
 

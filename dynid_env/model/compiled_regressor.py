@@ -23,7 +23,7 @@ import os
 import numpy as np
 
 __all__ = ["DISABLE_ENV", "built", "enabled", "status", "COMPLEX_STEP_REGIME", "in_complex_step_regime",
-    "compiled_regressor", "information_row_function"]
+    "compiled_regressor", "information_row_function", "compiled_state_gradient"]
 
 DISABLE_ENV = "DYNID_NO_COMPILED"
 
@@ -109,3 +109,19 @@ def information_row_function():
     """The kernel's ``information_row`` (the env's information reward, one control step: see
     :mod:`dynid_env.envs.information`) when the kernel is enabled and was built with it, else None."""
     return getattr(_kernel, "information_row", None) if enabled() else None
+
+
+def compiled_state_gradient(model, q, dq, ddq, G, *, sign_eps: float = 0.0):
+    """``h`` (3n, M) with ``h[k*n + j, m] = sum_{r,c} G[m,r,c] dY[m,r,c] / ds_kj(m)`` for the states
+    ``s = (q, dq, ddq)`` by the kernel's reverse mode (about three regressor evaluations per sample),
+    ``G`` of the shape of the model's standard regressor (M, n, n_params); None when the kernel is
+    off or the chain has a prismatic joint (the caller then takes complex steps)."""
+    if not enabled() or bool(np.any(model._prismatic)):
+        return None
+    q, dq, ddq, G = (np.ascontiguousarray(a, dtype=np.float64) for a in (q, dq, ddq, G))
+    m, n = q.shape
+    h = np.empty((m, 3 * n))
+    flags = int(bool(model.rotor_inertia)) | 2 * int(bool(model.coulomb_offset))
+    _kernel.rnea_state_gradient(_constants(model), np.ascontiguousarray(model.gravity, dtype=np.float64), q, dq, ddq,
+                                G, h, n, model.n_per_joint, float(sign_eps), flags)
+    return h.T

@@ -105,7 +105,9 @@ def test_franka_design_keeps_its_torques_within_the_fraction(franka):
     s = res.best
     assert s.feasible and res.settings["torque_fraction"] == 0.4
     assert max(r for r in s.torque["relative"] if r is not None) <= 0.4 * (1 + 1e-6)
-    assert max(s.torque["relative"]) > 0.39  # the torque bound shapes the design
+    # the torque bound shapes the design (the share reached after 40 iterations depends on rounding: 0.39
+    # with complex-step gradients, 0.389 with the reverse-mode kernel)
+    assert max(s.torque["relative"]) > 0.38
     # what design promises, the safety check accepts: torques within 0.4 x effort, every millisecond
     check = check_trajectory(s.trajectory, lim.replaced(effort=0.4 * lim.effort), model=robot, rate=1000.0,
                              oversample=1)

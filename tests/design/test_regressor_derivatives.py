@@ -42,3 +42,24 @@ def test_generic_derivatives_of_a_urdf_model_match_central_differences():
 def test_exact_sign_has_no_derivative():
     with pytest.raises(InputError, match="sign_eps > 0"):
         regressor_state_derivatives(Planar2PaperModel(), *states(2), sign_eps=0.0)
+
+
+@pytest.mark.parametrize("name", ["kuka_iiwa", "franka_panda"])
+@pytest.mark.parametrize("extras", [False, True])
+def test_compiled_reverse_mode_state_gradient_equals_the_complex_step(name, extras, monkeypatch):
+    """The kernel's adjoint of the Newton-Euler regressor gives sum(G * dY/ds) for every state
+    component, as the 3n complex-step copies do (with rotor inertia and Coulomb offset columns too)."""
+    from dynid_env.design import state_gradient as sg
+    from dynid_env.model import compiled_regressor
+    from dynid_env.model.robots import load_robot
+
+    if not compiled_regressor.built():
+        pytest.skip("compiled kernel not built")
+    model = load_robot(name, rotor_inertia=extras, coulomb_offset=extras)
+    q, dq, ddq = states(model.n_dof, m=30, seed=3)
+    G = np.random.default_rng(4).normal(size=(30, model.n_dof, model.n_params))
+    h = compiled_regressor.compiled_state_gradient(model, q, dq, ddq, G, sign_eps=0.05)
+    assert h.shape == (3 * model.n_dof, 30)
+    monkeypatch.setenv(compiled_regressor.DISABLE_ENV, "1")  # the complex step (numpy regressor)
+    ref = sg.state_gradient(model, q, dq, ddq, G, sign_eps=0.05)
+    np.testing.assert_allclose(h, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
