@@ -101,8 +101,9 @@ class PeakConstraints:
         # pad with the lowest kept peak of the signal (its global maximum always is one)
         pos = start[:, None] + np.minimum(rank, np.maximum(np.minimum(count, k) - 1, 0)[:, None])
         top = np.where(count[:, None] > 0, idx[np.minimum(pos, max(idx.size - 1, 0))] if idx.size else 0, 0)
-        # rows in time order: a row keeps its peak while the ranking of the peaks changes
-        top = np.sort(top, axis=1)                                                            # (n_sig, K)
+        # rows in rank order: row 0 of a signal is always its highest peak (the one that meets the
+        # bound keeps its row; time order, whose rows shift when a peak appears, made SLSQP lose the
+        # active set: median F2 -379 against -533 over kuka_iiwa's 8 starts)
         rows_sig = np.arange(n_sig)[:, None]
         a, c, b = left[rows_sig, top], v[rows_sig, top], right[rows_sig, top]
         curv = a - 2 * c + b
