@@ -1,17 +1,19 @@
 """Speed of the excitation design: the paper's planar2 F4 and a 7-joint D-optimal design, in one run.
 
-* planar2 (paper p_b model, N=5, T=20 s, 100 Hz, M=2000): the median wall time (and CPU time)
-  of one F4 start (cond s.t. F2 <= -75) over seeds 0..starts-1, the optimum reached;
+* planar2 (paper p_b model, N=5, T=20 s, 100 Hz, M=2000): the 8 starts of one F4 run (cond s.t.
+  F2 <= -75, ``seed=0``, as ``run_design_study`` and ``dynid design --starts 8`` run them): median
+  wall and CPU time per start, median iterations, median cond and the worst F2;
 * kuka_iiwa (57 numerical base parameters, N=5, T=10 s, 20 Hz, the URDF's position, velocity
   and effort limits, |ddq| <= 5 rad/s^2): the starts of one F2 (``dopt``) run with ``seed=0``
   (start i uses default_rng([0, i])), with torques within 0.8 of the effort limits and without
-  torque limits: median wall time per start, CPU per start, median iterations, median and
-  best F2.
+  torque limits: median wall and CPU time per start, median iterations, median and best F2.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all]
 
-``--all`` adds one F1 start per seed and criterion evaluations per second on W (4000 x 9).
-Wall times depend on the load of the machine; the CPU time of this process is printed beside them.
+``--all`` adds planar2 F4 and F1 starts over seeds 0..starts-1 (start 0 each) and criterion
+evaluations per second on W (4000 x 9).  Wall times depend on the load of the machine (printed);
+the CPU time of this process per start is printed beside them (the first start's includes the
+run's setup: the problem's bases and the identifiability check).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ SIGMA = [5.0832, 0.0499]
 
 
 def time_starts(model, criterion, options, starts, limits, **kwargs):
+    """Seeds 0..starts-1, start 0 each (one ``design_trajectory`` call per seed)."""
     kwargs.setdefault("Sigma", SIGMA)
     walls, cpus, conds, f2s, its = [], [], [], [], []
     for i in range(starts):
@@ -48,6 +51,22 @@ def time_starts(model, criterion, options, starts, limits, **kwargs):
     return {"wall": float(np.median(walls)), "cpu": float(np.median(cpus)), "cond": float(np.median(conds)),
             "dopt": float(np.median(f2s)), "max_dopt": float(np.max(f2s)), "min_dopt": float(np.min(f2s)),
             "iterations": float(np.median(its))}
+
+
+def run_starts(model, criterion, starts, **kwargs):
+    """The ``starts`` starts of one run with ``seed=0``: per start its wall time, its CPU time (this
+    process, between the progress callbacks), iterations, F2 and cond; and the result."""
+    cpu = [time.process_time()]
+
+    def progress(i, n, report):
+        if report.__class__.__name__ == "DesignStart":
+            cpu.append(time.process_time())
+
+    res = design_trajectory(model, criterion, starts=starts, seed=0, progress=progress, **kwargs)
+    return {"wall": np.array([s.wall_time for s in res.starts]), "cpu": np.diff(cpu),
+            "iterations": np.array([s.iterations for s in res.starts]), "dopt": res.values("dopt"),
+            "cond": np.array([s.criteria["cond"] for s in res.starts]),
+            "feasible": all(s.feasible for s in res.starts)}
 
 
 def evaluations_per_second(model, limits, seconds=1.0):
@@ -80,15 +99,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     model = Planar2PaperModel()
     limits = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
-    print(f"{args.starts} seeded starts each, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
-          f"load average {os.getloadavg()[0]:.1f}")
-    runs = [("planar2 F4 cond s.t. F2<=-75", "cond_dopt", {"omega2": -75.0})]
+    print(f"{args.starts} starts each, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
+          f"load average {os.getloadavg()[0]:.1f} (1 min) on {os.cpu_count()} cores")
+    r = run_starts(model, "cond_dopt", args.starts, options={"omega2": -75.0}, limits=limits, Sigma=SIGMA)
+    print(f"{'planar2 F4 cond s.t. F2<=-75':34s} median wall {np.median(r['wall']):.2f} s  cpu "
+          f"{np.median(r['cpu']):.2f} s  iterations {np.median(r['iterations']):.0f}  median cond "
+          f"{np.median(r['cond']):.4f}  median F2 {np.median(r['dopt']):.4f}  worst F2 {r['dopt'].max():.4f}  "
+          f"all feasible {r['feasible']}")
     if args.all:
-        runs.append(("planar2 F1 cond", "cond", None))
-    for label, crit, opts in runs:
-        r = time_starts(model, crit, opts, args.starts, limits)
-        print(f"{label:30s} median wall {r['wall']:.2f} s  cpu {r['cpu']:.2f} s  iterations {r['iterations']:.0f}  "
-              f"median cond {r['cond']:.4f}  median F2 {r['dopt']:.4f}  worst F2 {r['max_dopt']:.4f}")
+        for label, crit, opts in (("planar2 F4, seeds 0..n-1 start 0", "cond_dopt", {"omega2": -75.0}),
+                                  ("planar2 F1, seeds 0..n-1 start 0", "cond", None)):
+            t = time_starts(model, crit, opts, args.starts, limits)
+            print(f"{label:34s} median wall {t['wall']:.2f} s  cpu {t['cpu']:.2f} s  iterations "
+                  f"{t['iterations']:.0f}  median cond {t['cond']:.4f}  median F2 {t['dopt']:.4f}  "
+                  f"worst F2 {t['max_dopt']:.4f}")
     from dynid_env.model.base_parameters import compute_base_parameters
     from dynid_env.model.robots import load_robot
 
@@ -98,14 +122,11 @@ def main(argv=None) -> int:
     for label, lims in (("kuka_iiwa F2, torque <= 0.8 effort", lim), ("kuka_iiwa F2, no torque limit",
                                                                        lim.replaced(effort=np.inf))):
         # the starts of one run (start i uses default_rng([0, i])), as `dynid design --starts 8` runs them
-        c0 = time.process_time()
-        res = design_trajectory(base, "dopt", limits=lims, n_harmonics=5, period=10.0, rate=20.0,
-                                starts=args.starts, seed=0)
-        f2 = res.values("dopt")
-        print(f"{label:34s} median wall {np.median([s.wall_time for s in res.starts]):.2f} s  cpu/start "
-              f"{(time.process_time() - c0) / args.starts:.2f} s  iterations "
-              f"{np.median([s.iterations for s in res.starts]):.0f}  median F2 {np.median(f2):.2f}  "
-              f"best F2 {f2.min():.2f}  all feasible {all(s.feasible for s in res.starts)}")
+        r = run_starts(base, "dopt", args.starts, limits=lims, n_harmonics=5, period=10.0, rate=20.0)
+        print(f"{label:34s} median wall {np.median(r['wall']):.2f} s  cpu {np.median(r['cpu']):.2f} s "
+              f"(max {r['cpu'].max():.2f})  iterations {np.median(r['iterations']):.0f}  median F2 "
+              f"{np.median(r['dopt']):.2f}  best F2 {r['dopt'].min():.2f}  all feasible {r['feasible']}")
+        print(f"{'':34s} F2 per start {np.round(r['dopt'], 2).tolist()}")
     if args.all:
         print("criterion evaluations per second on W (4000 x 9):")
         for name, rate in evaluations_per_second(model, limits).items():
