@@ -124,7 +124,7 @@ def main(argv=None) -> int:
         # the starts of one run (start i uses default_rng([0, i])), as `dynid design --starts 8` runs them
         r = run_starts(base, "dopt", args.starts, limits=lims, n_harmonics=5, period=10.0, rate=20.0)
         print(f"{label:34s} median wall {np.median(r['wall']):.2f} s  cpu {np.median(r['cpu']):.2f} s "
-              f"(max {r['cpu'].max():.2f})  iterations {np.median(r['iterations']):.0f}  median F2 "
+              f"(mean {r['cpu'].mean():.2f}, max {r['cpu'].max():.2f})  iterations {np.median(r['iterations']):.0f}  median F2 "
               f"{np.median(r['dopt']):.2f}  best F2 {r['dopt'].min():.2f}  all feasible {r['feasible']}")
         print(f"{'':34s} F2 per start {np.round(r['dopt'], 2).tolist()}")
     if args.all:
