@@ -9,6 +9,9 @@
  * rnea_regressor(consts, gravity, q, dq, ddq, out, n_dof, n_per_joint[, sign_eps, flags])
  * information_row(ws, q, dq_prev, dq): the env's information reward, one control step
  *   (_regressor_kernel_info.h; laid out and called by dynid_env/envs/information.py).
+ * rnea_state_gradient(consts, gravity, q, dq, ddq, G, h, n_dof, n_per_joint[, sign_eps, flags]):
+ *   h (M, 3 n_dof) = d sum(G .* Y) / d(q, dq, ddq) per sample, G of Y's shape, by reverse mode
+ *   (_regressor_kernel_adjoint.h; revolute joints only; used by dynid_env/design/state_gradient.py).
  * rnea_regressor_dual(...): the same arguments with complex128 q, dq, ddq and
  *   out, computed as dual numbers: exact to first order in the imaginary parts
  *   (the complex-step regime), not general complex arithmetic.

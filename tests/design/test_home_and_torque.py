@@ -76,6 +76,23 @@ def test_peak_constraints_jacobian_matches_finite_differences():
     assert 1.0 - peaks.fun(z).min() >= peaks.fine_values(z).max() - 1e-12
 
 
+def test_peak_rows_are_each_signals_local_maxima_in_rank_order():
+    """Row 0 of a signal is its highest local maximum, then the next ones; a signal with fewer
+    than N maxima repeats its lowest (so the rows of the active peak never shift)."""
+    prob = DesignProblem(Planar2PaperModel(), ONE_SIDED, rate=10.0)
+    peaks = PeakConstraints(prob)
+    z = np.random.default_rng(5).normal(size=prob.n_z) * 0.2
+    val = (1.0 - peaks.fun(z)).reshape(len(peaks.signals), peaks.n_peaks)
+    fine = peaks.fine_values(z)
+    for s, v in enumerate(fine):
+        maxima = np.sort(v[(v >= np.roll(v, 1)) & (v > np.roll(v, -1))])[::-1]
+        k = min(maxima.size, peaks.n_peaks)
+        assert np.all(np.diff(val[s]) <= 1e-9)                       # rank order
+        np.testing.assert_allclose(val[s, :k], maxima[:k], atol=1e-3)  # refined: close to the samples
+        assert np.all(val[s, :k] >= maxima[:k] - 1e-9)                # and never below them
+        np.testing.assert_allclose(val[s, k:], val[s, k - 1])          # padded with the lowest
+
+
 def test_state_gradient_equals_the_pullback(franka):
     _, base = franka
     prob = DesignProblem(base, base.limits, n_harmonics=3, period=4.0, rate=10.0)
