@@ -186,10 +186,14 @@ def train_ppo(make_env, *, env_kwargs: dict, timesteps: int, n_envs: int, seed: 
     return model, venv, curve
 
 
-def ppo_policy(model, venv):
-    """The deterministic PPO policy on raw observations (normalised with the training statistics)."""
+def ppo_policy(model, venv, *, deterministic: bool = True, seed: int = 1000):
+    """The PPO policy on raw observations (normalised with the training statistics): its mean
+    action, or (``deterministic=False``) actions drawn from it, torch seeded with ``seed``."""
+    if not deterministic:
+        model.set_random_seed(seed)
+
     def policy(obs):
-        return model.predict(venv.normalize_obs(obs[None]), deterministic=True)[0][0]
+        return model.predict(venv.normalize_obs(obs[None]), deterministic=deterministic)[0][0]
 
     return policy
 

@@ -105,7 +105,8 @@ def main(argv=None) -> dict:
                                           seed=args.seed, ppo_kwargs=PPO_KWARGS, threads=args.threads)
     trained = clock.elapsed()
     ppo = common.ppo_policy(model, venv)
-    policies = {"ppo_deterministic": common.evaluate(env, ppo)}
+    policies = {"ppo_deterministic": common.evaluate(env, ppo),
+                "ppo_stochastic": common.evaluate(env, common.ppo_policy(model, venv, deterministic=False))}
     for name, policy in baselines(env).items():
         policies[name] = common.evaluate(env, policy)
     # information at equal length: PPO's log det after as many steps as the random policy's episode
