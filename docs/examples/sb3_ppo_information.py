@@ -6,9 +6,10 @@ suite (no torch) checks ``make_env()`` with Gymnasium's checker and runs the bas
 
     OMP_NUM_THREADS=1 .venv-rl/bin/python docs/examples/sb3_ppo_information.py -o runs/rl/ppo-information
 
-It runs SB3's ``check_env``, trains PPO (seeded), and evaluates on 10 seeded episodes of equal
-maximum length (K = 500 steps of 10 ms) the deterministic PPO policy, the zero policy (the arm
-swings under gravity), the uniform random policy over the action box, and the same at 20 % of
+It runs SB3's ``check_env``, trains PPO (seeded, 300 000 steps by default), and evaluates on 10
+seeded episodes of equal maximum length (K = 500 steps of 10 ms) PPO's deterministic and
+stochastic policies, the zero policy (the arm swings under gravity), the uniform random policy
+over the action box, and the same at 20 % of
 the box (which survives the whole episode).  The figure of merit is the final
 ``log det F`` of the episode's information matrix (``F = 1e-6 I + sum Y^T Y`` over the
 base-parameter rows of every 1 ms control step, planar2's 10 base parameters): the episode's
@@ -38,8 +39,13 @@ SECONDS = 5.0
 ACTION_REPEAT = 10
 #: the uniform random policy at this fraction of the action box survives the 5 s episode
 SAFE_RANDOM_SCALE = 0.2
+#: PPO settings: the tracking example's (SB3's defaults, 4 x 512 steps per update,
+#: ``log_std_init=-2``) with generalised state-dependent exploration (gSDE, noise matrix redrawn
+#: every 4 steps, as rl-baselines3-zoo uses for PyBullet arms).  Measured (docs/rl.md): with plain
+#: Gaussian noise the deterministic policy excites less than its noise does (std 0.14, 200 k
+#: steps: log det 87.6; std 0.37, 300 k steps: 70.5, below the zero policy)
 PPO_KWARGS = dict(n_steps=512, batch_size=128, n_epochs=10, gamma=0.99, gae_lambda=0.95, learning_rate=3e-4,
-                  policy_kwargs=dict(log_std_init=-2.0))
+                  use_sde=True, sde_sample_freq=4, policy_kwargs=dict(log_std_init=-2.0))
 
 
 def exact_information_reward() -> None:
@@ -88,7 +94,7 @@ def _scaled(policy, scale):
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=200_000)
+    parser.add_argument("--timesteps", type=int, default=300_000)
     parser.add_argument("--n-envs", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
