@@ -43,9 +43,9 @@ def run_episode(env, policy, seed: int) -> dict:
 
 
 def information_logdet(task) -> float:
-    """``log det F`` of the information task now (``task.logdet``: exact at every 64th row and
-    kept by the determinant lemma between, within ~1e-9; docs/rl.md)."""
-    return float(task.logdet)
+    """``log det F`` of the information task now (``task.log_det``, from the Cholesky factor of
+    ``F`` that the task keeps exactly: dynid_env/envs/information.py)."""
+    return float(task.log_det)
 
 
 def evaluate(env, policy, seeds=EVAL_SEEDS) -> dict:

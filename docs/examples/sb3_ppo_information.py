@@ -48,24 +48,7 @@ PPO_KWARGS = dict(n_steps=512, batch_size=128, n_epochs=10, gamma=0.99, gae_lamb
                   use_sde=True, sde_sample_freq=4, policy_kwargs=dict(log_std_init=-2.0))
 
 
-def exact_information_reward() -> None:
-    """Re-synchronise the information task's ``F`` exactly at every row.
-
-    Workaround (reported, issue 18): the task keeps ``F^-1`` by Woodbury updates between exact
-    re-computations every ``rewards.RESYNC_STEPS = 64`` rows; from ``F = 1e-6 I`` those updates
-    lose all precision (``F^-1`` turns indefinite after a few rows of a fast motion), so the
-    per-step rewards before a resync can be off by thousands of nats and the 2 x 2 lemma can
-    raise ``ValueError: math domain error`` (``log`` of a negative determinant) mid-episode.
-    With 1 the task does an exact ``slogdet`` and inverse per row: exact, at 1 830 instead of
-    2 650 env steps/s (CPU, action_repeat=10).
-    """
-    from dynid_env.envs import rewards
-
-    rewards.RESYNC_STEPS = 1
-
-
 def make_env():
-    exact_information_reward()
     return gym.make("dynid_env/TorqueArm-v0", reward="information", action_mode="normalized",
                     action_repeat=ACTION_REPEAT, max_episode_seconds=SECONDS, dtype="float32",
                     truth_in_info=False, lean_info=True, randomize={"q0": 0.3})

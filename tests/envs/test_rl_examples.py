@@ -25,12 +25,7 @@ def tracking():
 
 @pytest.fixture(scope="module")
 def information():
-    from dynid_env.envs import rewards
-
-    before = rewards.RESYNC_STEPS
-    example = runpy.run_path(str(EXAMPLES / "sb3_ppo_information.py"))
-    yield example
-    rewards.RESYNC_STEPS = before  # make_env() sets the workaround for the process
+    return runpy.run_path(str(EXAMPLES / "sb3_ppo_information.py"))
 
 
 def test_sb3_tracking_env_is_ready_for_rl_and_its_baselines_rank(tracking):
@@ -73,41 +68,25 @@ def test_sb3_information_env_and_its_baselines(information):
         # full-box random torque leaves the velocity bounds within a few steps; at 20 % it survives
         assert rnd["terminated"] == 2 and rnd["mean_length"] < 50
         assert zero["mean_length"] == safe["mean_length"] == 500 and zero["terminated"] == safe["terminated"] == 0
+        # the episode's information: log det F from 10 log 1e-6 (= -138.2) up; the zero policy swings
+        # under gravity and gains, the random policy at 20 % gains more over the same 500 steps
         for s in res.values():
             for e in s["episodes"]:
-                assert np.isfinite(e["logdet_F"]) and e["logdet_F"] > 10 * np.log(1e-6)
+                assert np.isfinite(e["logdet_F"]) and e["logdet_F"] > u.task.n_b * np.log(1e-6)
+        assert safe["mean_logdet_F"] > zero["mean_logdet_F"]
+        # the return telescopes: [log det F_K - log det F0_K] / N_b minus the limit penalties (>= 0;
+        # the random policy at 20 % pays about 0.1 of them)
+        e = safe["episodes"][0]
+        obs, _ = env.reset(seed=e["seed"])
+        mu = np.array(u.task._mu)  # the held-still rows' eigenvalues: log det F0_K in closed form
+        K = 500 * u.action_repeat
+        logdet_f0 = (u.task.n_b - len(mu)) * np.log(1e-6) + np.log(1e-6 + K * mu).sum()
+        gained = (e["logdet_F"] - logdet_f0) / u.task.n_b
+        assert gained - 0.5 < e["return"] <= gained + 1e-9
         # PPO's log det at the random policy's episode length: the same episode cut short
         ep = rnd["episodes"][0]
         assert information["logdet_at"](env, common.random_policy(env, seed=0), ep["seed"], 10_000) == \
             pytest.approx(ep["logdet_F"], rel=1e-12)
-    finally:
-        env.close()
-
-
-def test_information_logdet_is_exact_with_the_examples_workaround(information):
-    """The example re-synchronises F at every row: the task's log det equals an independent
-    ``slogdet`` of F rebuilt from the same rows, on a fast motion that the 64-row Woodbury path
-    gets wrong (issue 18, reported)."""
-    env = information["make_env"]()
-    common = information["common"]
-    try:
-        u = env.unwrapped
-        task = u.task
-        rows = []
-        add = task.add_row
-
-        def spy(q, dq, ddq):
-            rows.append(task._rows(q, dq, ddq).copy())
-            add(q, dq, ddq)
-
-        task.add_row = spy
-        obs, _ = env.reset(seed=1002)
-        rng = np.random.default_rng(0)
-        for _ in range(5):  # 50 rows, before the task's first resync at 64
-            obs, *_ = env.step((0.2 * rng.uniform(-1, 1, 2)).astype(np.float32))
-        W = np.concatenate(rows)
-        F = 1e-6 * np.eye(task.n_b) + W.T @ W  # sigma2 = 1
-        assert common.information_logdet(task) == pytest.approx(np.linalg.slogdet(F)[1], abs=1e-6)
     finally:
         env.close()
 
