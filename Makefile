@@ -32,7 +32,7 @@ PY_RL    := $(VENV_RL)/bin/python
 STAMP_RL := $(VENV_RL)/.installed
 RL_OUT   ?= runs/rl
 
-$(STAMP_RL): pyproject.toml setup.py
+$(STAMP_RL): pyproject.toml setup.py $(wildcard dynid_env/model/_regressor_kernel*.[ch])
 	test -x $(PY_RL) || $(PYTHON) -m venv $(VENV_RL)
 	$(VENV_RL)/bin/pip install --quiet torch==2.13.0
 	$(VENV_RL)/bin/pip install --quiet -e ".[rl]"
