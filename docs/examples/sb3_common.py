@@ -94,6 +94,11 @@ def learning_curve_callback():
     return LearningCurve()
 
 
+def last_mean(points, n: int = 20):
+    """Mean return of the last ``n`` training episodes (None before any)."""
+    return float(np.mean([p[1] for p in points[-n:]])) if points else None
+
+
 def smoothed(values, window: int) -> np.ndarray:
     """Trailing mean over up to ``window`` values (shorter at the start)."""
     values = np.asarray(values, float)
@@ -161,7 +166,8 @@ class Clock:
         self.wall, self.cpu = time.perf_counter(), time.process_time()
 
     def elapsed(self) -> dict:
-        return {"wall_s": round(time.perf_counter() - self.wall, 2), "cpu_s": round(time.process_time() - self.cpu, 2)}
+        return {"wall_s": round(time.perf_counter() - self.wall, 2),
+                "cpu_s": round(time.process_time() - self.cpu, 2)}
 
 
 def train_ppo(make_env, *, env_kwargs: dict, timesteps: int, n_envs: int, seed: int, ppo_kwargs: dict,
@@ -178,7 +184,8 @@ def train_ppo(make_env, *, env_kwargs: dict, timesteps: int, n_envs: int, seed: 
     from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(threads)
-    venv = VecNormalize(make_vec_env(make_env, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs), gamma=ppo_kwargs.get("gamma", 0.99))
+    venv = VecNormalize(make_vec_env(make_env, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs),
+                        gamma=ppo_kwargs.get("gamma", 0.99))
     model = PPO("MlpPolicy", venv, seed=seed, verbose=verbose, device="cpu", **ppo_kwargs)
     curve = learning_curve_callback()
     model.learn(total_timesteps=timesteps, callback=curve)

@@ -67,8 +67,9 @@ def logdet_at(env, policy, seed: int, steps: int) -> float:
 
 def baselines(env) -> dict:
     """The zero policy, the uniform random policy and the same at ``SAFE_RANDOM_SCALE``."""
+    safe = _scaled(common.random_policy(env, seed=0), SAFE_RANDOM_SCALE)
     return {"zero": common.zero_policy(env), "uniform_random": common.random_policy(env, seed=0),
-            f"uniform_random_x{SAFE_RANDOM_SCALE:g}": _scaled(common.random_policy(env, seed=0), SAFE_RANDOM_SCALE)}
+            f"uniform_random_x{SAFE_RANDOM_SCALE:g}": safe}
 
 
 def _scaled(policy, scale):
@@ -108,10 +109,11 @@ def main(argv=None) -> dict:
         "timesteps": int(model.num_timesteps), "n_envs": args.n_envs, "seed": args.seed, "ppo": PPO_KWARGS,
         "sb3_check_env_warnings": warnings, "training": trained, "eval_seeds": list(common.EVAL_SEEDS),
         "training_episodes": len(curve.points),
-        "final_training_mean_return_last20": float(np.mean([p[1] for p in curve.points[-20:]])) if curve.points else None,
+        "final_training_mean_return_last20": common.last_mean(curve.points),
         "policies": policies,
-        "ppo_logdet_at_uniform_random_length": {"mean": float(np.mean(at_random)), "per_seed": at_random,
-                                                "uniform_random_mean": policies["uniform_random"]["mean_logdet_F"]},
+        "ppo_logdet_at_uniform_random_length": {
+            "mean": float(np.mean(at_random)), "per_seed": at_random,
+            "uniform_random_mean": policies["uniform_random"]["mean_logdet_F"]},
     }
     results["total"] = clock.elapsed()
     results["versions"] = common.versions()

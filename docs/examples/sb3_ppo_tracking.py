@@ -116,7 +116,7 @@ def main(argv=None) -> dict:
         "ppo": PPO_KWARGS,
         "sb3_check_env_warnings": warnings, "training": trained, "eval_seeds": list(common.EVAL_SEEDS),
         "training_episodes": len(curve.points),
-        "final_training_mean_return_last20": float(np.mean([p[1] for p in curve.points[-20:]])) if curve.points else None,
+        "final_training_mean_return_last20": common.last_mean(curve.points),
         "policies": {
             "ppo_deterministic": common.evaluate(env, common.ppo_policy(model, venv)),
             "zero_torque": common.evaluate(env, common.zero_policy(env)),
@@ -129,15 +129,19 @@ def main(argv=None) -> dict:
     K = results["env"]["max_episode_steps"]
     for name, s in results["policies"].items():
         print(f"{name:24s}: mean return {s['mean_return']:8.1f} (std {s['std_return']:6.1f}), "
-              f"mean length {s['mean_length']:6.1f} of {K} steps, {s['terminated']} of {len(s['episodes'])} terminated")
+              f"mean length {s['mean_length']:6.1f} of {K} steps, "
+              f"{s['terminated']} of {len(s['episodes'])} terminated")
     p = results["policies"]
     common.plot_learning_curve(curve.points, out / "learning_curve.png",
-                               title=f"PPO on TorqueArm-v0 tracking (planar2, {results['timesteps']} steps, seed {args.seed})",
+                               title=f"PPO on TorqueArm-v0 tracking (planar2, {results['timesteps']} steps, "
+                                     f"seed {args.seed})",
                                baselines={"PPO deterministic (eval)": p["ppo_deterministic"]["mean_return"],
                                           "zero torque": p["zero_torque"]["mean_return"],
-                                          "computed torque, nominal model": p["computed_torque_nominal"]["mean_return"]})
+                                          "computed torque, nominal model":
+                                              p["computed_torque_nominal"]["mean_return"]})
     common.write_json(out / "results.json", results)
-    print(f"wall {results['total']['wall_s']:.0f} s (training {trained['wall_s']:.0f} s); wrote {out}/learning_curve.png, results.json")
+    print(f"wall {results['total']['wall_s']:.0f} s (training {trained['wall_s']:.0f} s); "
+          f"wrote {out}/learning_curve.png, results.json")
     return results
 
 
