@@ -12,7 +12,7 @@ $(PY):
 	$(PY) -m pip install --quiet --upgrade pip
 
 # setup.py and the C source: the optional compiled regressor kernel is rebuilt when they change
-$(STAMP): $(PY) pyproject.toml setup.py dynid_env/model/_regressor_kernel.c dynid_env/model/_regressor_kernel_body.h
+$(STAMP): $(PY) pyproject.toml setup.py $(wildcard dynid_env/model/_regressor_kernel*.[ch])
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 

@@ -30,6 +30,12 @@ def atomic_write(path, mode: str = "w", *, newline: str | None = None, encoding:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     try:
+        # mkstemp makes the file 0600; give it the mode open() would have: the replaced file's,
+        # or 0666 less the umask for a new one
+        try:
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        except FileNotFoundError:
+            os.chmod(tmp, 0o666 & ~_umask())
         if mode == "wb":
             fh = os.fdopen(fd, "wb")
         else:
@@ -43,6 +49,12 @@ def atomic_write(path, mode: str = "w", *, newline: str | None = None, encoding:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text(path, text: str) -> Path:

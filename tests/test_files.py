@@ -38,3 +38,21 @@ def test_check_writable_names_the_output_and_the_reason(tmp_path):
         check_writable(tmp_path / "file", what="--out", folder=True)
     assert check_writable(tmp_path / "new" / "deeper" / "rec.npz") == tmp_path / "new" / "deeper" / "rec.npz"
     assert not (tmp_path / "new").exists()  # nothing is created by the check
+
+
+def test_a_written_file_has_the_mode_open_would_give(tmp_path):
+    """A new file gets 0666 less the umask (not mkstemp's 0600); a replaced file keeps its mode."""
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        new = write_text(tmp_path / "new.json", "{}")
+        assert stat.S_IMODE(new.stat().st_mode) == 0o644
+        kept = tmp_path / "kept.json"
+        kept.write_text("old")
+        kept.chmod(0o640)
+        write_text(kept, "new")
+        assert stat.S_IMODE(kept.stat().st_mode) == 0o640 and kept.read_text() == "new"
+    finally:
+        os.umask(old)
