@@ -59,6 +59,12 @@ BUILTIN_ROBOTS: dict[str, BuiltinRobot] = {
         beyond_tip="merge",
     ),
     "xarm6": BuiltinRobot("pybullet_data:xarm/xarm6_robot.urdf", "UFactory xArm 6 from pybullet_data"),
+    # Examples of arms whose ranges exclude 0 (one-sided shoulder and elbow), written for dynid-env
+    # (docs/robots.md); like any URDF they have no acceleration limit: pass one to design.
+    "z1_like": BuiltinRobot("z1_like.urdf", "a 6-joint arm modelled on the Unitree Z1: shoulder in [0, 2.97], "
+                            "elbow in [-2.88, 0], harmonic-drive friction"),
+    "so100_like": BuiltinRobot("so100_like.urdf", "a 5-joint hobby-servo arm modelled on the SO-100: one-sided "
+                               "shoulder and elbow ranges, 1.9 N m servos, gearbox friction"),
 }
 
 
