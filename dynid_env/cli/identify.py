@@ -168,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
                                         recordings=[str(Path(r).resolve()) for r in args.recordings])
     if nc is not None:
         result.extras["noise_characterisation"] = nc.to_dict()
+    truth_note = simulated_truth(result, model, recs)
     consistency = consistency_lines(result, model) if args.consistency else None
     if consistency is not None:
         result.extras["consistency"] = consistency[1]
@@ -208,7 +209,33 @@ def run(args: argparse.Namespace) -> int:
     # the model's own values are the truth only for data the model's simulation produced
     simulated = all(r.metadata.get("deterministic") is True or r.metadata.get("source") == "model" for r in recs)
     print(result.table("truth" if simulated else "URDF"))
+    if truth_note:
+        print(truth_note)
     if consistency is not None:
         print("\n".join(consistency[0]))
     print(f"wrote {path}")
     return 0
+
+
+def simulated_truth(result, model, recs) -> str | None:
+    """Make ``result.truth`` the arm PyBullet simulated when that is not the URDF's: PyBullet gives a link
+    whose inertia tensor breaks the triangle inequality a zero central inertia on load (pybullet_data's
+    xarm6: link2, link3), so the URDF's values are not the truth of such a simulation.  Only for
+    recordings that all come from the ``pybullet`` backend; returns the note to print, or None."""
+    if result.truth is None or not recs or not all(r.metadata.get("backend") == "pybullet" for r in recs):
+        return None
+    standard, from_standard = getattr(model, "model", None), getattr(model, "from_standard", None)
+    if standard is None or from_standard is None:
+        return None  # the paper's model of planar2, whose links are consistent
+    from dynid_env.backends.bullet.reference import like_pybullet_theta
+
+    rigid, zeroed = like_pybullet_theta(standard)
+    if not zeroed:
+        return None
+    theta = standard.theta.copy()
+    cols = standard.inertial_columns()
+    theta[cols] = rigid[cols]  # friction and actuator terms as the model's: the backend simulates those
+    result.truth = from_standard(theta)
+    result.extras["truth"] = {"simulated_zero_inertia": list(zeroed)}
+    return (f"note: the truth is the arm PyBullet simulated: {', '.join(zeroed)} with a zero inertia about the "
+            "centre of mass (the URDF's tensor breaks the triangle inequality, which PyBullet replaces on load)")
