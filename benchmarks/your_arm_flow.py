@@ -12,6 +12,8 @@ For every arm, in a temporary folder, the commands of docs/your-arm.md are run a
   ``truth``: the URDF's own base parameters, the arm that was simulated), the Mahalanobis distance
   ``d2 = (theta - truth)' cov^-1 (theta - truth)`` with the chi-square 99 % quantile of as many
   degrees of freedom, and the Bonferroni 3-sigma-equivalent bound on max |z|;
+* the same identification run without sensor noise: the Mahalanobis distance of its estimate (in
+  the noisy run's covariance) is the part of the distance the simulation itself causes (bias);
 * validate: the residual RMS per joint over the sensor noise std (1 = the noise only);
 * the wall time of every step.
 
@@ -91,7 +93,7 @@ def safety_of(path: Path) -> dict:
 
 
 def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float, rate: float, starts: int,
-         periods: int) -> dict:
+         periods: int, clean: bool = True) -> dict:
     """docs/your-arm.md on ``robot`` in ``work``; returns the figures."""
     log: list = []
     walls: dict = {}
@@ -126,6 +128,17 @@ def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float,
     result = json.loads((work / "result.json").read_text())
     stdout, walls["validate"] = run(["validate", "result.json", "val.npz", "--json"], work, log)
     rms = np.array(json.loads(stdout)["rms"])
+    bias = None
+    if clean:  # the same run without sensor noise: what the simulation itself puts between estimate and truth
+        _, walls["collect clean.npz"] = run(["collect", "design/trajectory.json", "-r", robot, "-o", "clean.npz",
+                                             "--periods", str(periods), "--seed", "2", "--quiet"], work, log)
+        _, walls["identify clean"] = run(["identify", "clean.npz", "--noise-var", f"{noise_std ** 2:g}", "-o",
+                                          "clean.json", "--no-consistency"], work, log)
+        err = np.array(json.loads((work / "clean.json").read_text())["theta"]) - np.array(result["truth"])
+        cov = np.array(result["cov"])
+        z0 = err / np.sqrt(np.diag(cov))
+        bias = {"mahalanobis2": float(err @ np.linalg.solve(cov, err)), "max_abs_z": float(np.abs(z0).max()),
+                "worst": result["param_names"][int(np.argmax(np.abs(z0)))]}
     refused = any(s["reason"] is not None or not s["complete"] for s in safety.values())
     return {
         "robot": robot, "noise_std": noise_std,
@@ -133,7 +146,7 @@ def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float,
                    "torque_relative_max": max(best["torque"]["relative"]) if best.get("torque") else None,
                    "home": home.tolist(), "home_inside_limits": inside, "trajectories_start_at_home": homes},
         "safety": safety, "any_refusal": refused, "tracking": tracking,
-        "identify": {**z_figures(result), "sigma2_measured": result["sigma2_assumed"]},
+        "identify": {**z_figures(result), "sigma2_measured": result["sigma2_assumed"], "noise_free": bias},
         "validate": {"rms": rms.tolist(), "ratio": (rms / noise_std).tolist(), "max_ratio": float((rms / noise_std).max())},
         "wall": walls, "commands": log,
     }
@@ -171,6 +184,10 @@ def report(f: dict) -> str:
              f"identify: {i['n']} base parameters, max |z| {i['max_abs_z']:.2f} ({i['worst']}; Bonferroni 3-sigma "
              f"bound {i['bonferroni_z']:.2f}), Mahalanobis d2 {i['mahalanobis2']:.1f} (chi2_{i['n']} "
              f"{i['level']:.0%} quantile {i['chi2_quantile']:.1f})",
+             *([] if i["noise_free"] is None else [
+                 f"  noise-free recording's estimate (the simulation's own bias, in the noisy run's std): "
+                 f"Mahalanobis d2 {i['noise_free']['mahalanobis2']:.1f}, max |z| {i['noise_free']['max_abs_z']:.2f} "
+                 f"({i['noise_free']['worst']})"]),
              f"validate: RMS / noise std per joint {np.round(v['ratio'], 3).tolist()} (max {v['max_ratio']:.3f})",
              "wall (s): " + ", ".join(f"{k} {w:.1f}" for k, w in f["wall"].items()),
              "verdict: " + ("; ".join(verdicts(f)) or "all figures pass")]
@@ -185,6 +202,7 @@ def main(argv=None) -> int:
     ap.add_argument("--starts", type=int, default=1)
     ap.add_argument("--periods", type=int, default=16, help="periods of the identification run")
     ap.add_argument("--noise-std", type=float, default=None, help="override every arm's noise std (N m)")
+    ap.add_argument("--no-clean", action="store_true", help="skip the noise-free run (the simulation's bias)")
     ap.add_argument("--json", default=None, help="write the figures to this JSON file")
     ap.add_argument("--keep", default=None, help="run in this folder (kept) instead of a temporary one")
     a = ap.parse_args(argv)
@@ -197,7 +215,7 @@ def main(argv=None) -> int:
             work.mkdir(parents=True, exist_ok=True)
             try:
                 f = flow(robot, work, noise_std=a.noise_std or spec["noise_std"], acc=spec["acc"], period=a.period,
-                         rate=a.rate, starts=a.starts, periods=a.periods)
+                         rate=a.rate, starts=a.starts, periods=a.periods, clean=not a.no_clean)
             except RuntimeError as exc:
                 print(f"== {robot}: FAILED\n{exc}", flush=True)
                 failed.append({"robot": robot, "error": str(exc)})
