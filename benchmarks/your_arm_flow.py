@@ -12,6 +12,7 @@ For every arm, in a temporary folder, the commands of docs/your-arm.md are run a
   ``truth``: the URDF's own base parameters, the arm that was simulated), the Mahalanobis distance
   ``d2 = (theta - truth)' cov^-1 (theta - truth)`` with the chi-square 99 % quantile of as many
   degrees of freedom, and the Bonferroni 3-sigma-equivalent bound on max |z|;
+* with ``--noise-seeds 11,12``: the identification run again with those noise seeds (d2, max |z|);
 * the same identification run without sensor noise: the Mahalanobis distance of its estimate (in
   the noisy run's covariance) is the part of the distance the simulation itself causes (bias);
 * validate: the residual RMS per joint over the sensor noise std (1 = the noise only);
@@ -93,7 +94,7 @@ def safety_of(path: Path) -> dict:
 
 
 def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float, rate: float, starts: int,
-         periods: int, clean: bool = True) -> dict:
+         periods: int, clean: bool = True, extra_seeds=()) -> dict:
     """docs/your-arm.md on ``robot`` in ``work``; returns the figures."""
     log: list = []
     walls: dict = {}
@@ -128,6 +129,15 @@ def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float,
     result = json.loads((work / "result.json").read_text())
     stdout, walls["validate"] = run(["validate", "result.json", "val.npz", "--json"], work, log)
     rms = np.array(json.loads(stdout)["rms"])
+    others = []
+    for seed in extra_seeds:  # the same identification run with other noise draws: how the distance spreads
+        _, walls[f"collect+identify seed {seed}"] = run(["collect", "design/trajectory.json", "-r", robot, "-o",
+                                                         f"ident{seed}.npz", "--periods", str(periods), *noise,
+                                                         "--seed", str(seed), "--quiet"], work, log)
+        _, wall = run(["identify", f"ident{seed}.npz", "--noise-from", "noise.npz", "-o", f"result{seed}.json",
+                       "--no-consistency"], work, log)
+        walls[f"collect+identify seed {seed}"] += wall
+        others.append({"seed": seed, **z_figures(json.loads((work / f"result{seed}.json").read_text()))})
     bias = None
     if clean:  # the same run without sensor noise: what the simulation itself puts between estimate and truth
         _, walls["collect clean.npz"] = run(["collect", "design/trajectory.json", "-r", robot, "-o", "clean.npz",
@@ -146,7 +156,8 @@ def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float,
                    "torque_relative_max": max(best["torque"]["relative"]) if best.get("torque") else None,
                    "home": home.tolist(), "home_inside_limits": inside, "trajectories_start_at_home": homes},
         "safety": safety, "any_refusal": refused, "tracking": tracking,
-        "identify": {**z_figures(result), "sigma2_measured": result["sigma2_assumed"], "noise_free": bias},
+        "identify": {**z_figures(result), "sigma2_measured": result["sigma2_assumed"], "noise_free": bias,
+                     "other_seeds": others},
         "validate": {"rms": rms.tolist(), "ratio": (rms / noise_std).tolist(), "max_ratio": float((rms / noise_std).max())},
         "wall": walls, "commands": log,
     }
@@ -188,6 +199,10 @@ def report(f: dict) -> str:
                  f"  noise-free recording's estimate (the simulation's own bias, in the noisy run's std): "
                  f"Mahalanobis d2 {i['noise_free']['mahalanobis2']:.1f}, max |z| {i['noise_free']['max_abs_z']:.2f} "
                  f"({i['noise_free']['worst']})"]),
+             *([] if not i["other_seeds"] else [
+                 f"  other noise seeds {[o['seed'] for o in i['other_seeds']]}: Mahalanobis d2 "
+                 f"{[round(o['mahalanobis2'], 1) for o in i['other_seeds']]}, max |z| "
+                 f"{[round(o['max_abs_z'], 2) for o in i['other_seeds']]}"]),
              f"validate: RMS / noise std per joint {np.round(v['ratio'], 3).tolist()} (max {v['max_ratio']:.3f})",
              "wall (s): " + ", ".join(f"{k} {w:.1f}" for k, w in f["wall"].items()),
              "verdict: " + ("; ".join(verdicts(f)) or "all figures pass")]
@@ -202,6 +217,8 @@ def main(argv=None) -> int:
     ap.add_argument("--starts", type=int, default=1)
     ap.add_argument("--periods", type=int, default=16, help="periods of the identification run")
     ap.add_argument("--noise-std", type=float, default=None, help="override every arm's noise std (N m)")
+    ap.add_argument("--noise-seeds", default="", help="extra noise seeds of the identification run, comma "
+                    "separated (the distance's spread over draws; seed 2 is the flow's own)")
     ap.add_argument("--no-clean", action="store_true", help="skip the noise-free run (the simulation's bias)")
     ap.add_argument("--json", default=None, help="write the figures to this JSON file")
     ap.add_argument("--keep", default=None, help="run in this folder (kept) instead of a temporary one")
@@ -215,7 +232,8 @@ def main(argv=None) -> int:
             work.mkdir(parents=True, exist_ok=True)
             try:
                 f = flow(robot, work, noise_std=a.noise_std or spec["noise_std"], acc=spec["acc"], period=a.period,
-                         rate=a.rate, starts=a.starts, periods=a.periods, clean=not a.no_clean)
+                         rate=a.rate, starts=a.starts, periods=a.periods, clean=not a.no_clean,
+                         extra_seeds=[int(x) for x in a.noise_seeds.split(",") if x])
             except RuntimeError as exc:
                 print(f"== {robot}: FAILED\n{exc}", flush=True)
                 failed.append({"robot": robot, "error": str(exc)})
