@@ -28,7 +28,8 @@ __all__ = [
     "parse_noise_level", "noise_variances", "announce_deprecated", "limit_overrides",
 ]
 
-ROBOT_HELP = "built-in robot name (planar2, kuka_iiwa, franka_panda, xarm6) or a URDF path"
+ROBOT_HELP = ("built-in robot name (planar2, kuka_iiwa, franka_panda, xarm6, z1_like, so100_like) "
+              "or a URDF path")
 _SEEN = "_dynid_deprecated"  # namespace attribute: the old spellings already announced
 
 

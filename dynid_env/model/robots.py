@@ -122,7 +122,7 @@ def load_robot(robot: str | os.PathLike = paper_setup.ROBOT, *, tip_link: str | 
     Parameters
     ----------
     robot : a key of :data:`BUILTIN_ROBOTS` (``"planar2"``, ``"kuka_iiwa"``,
-        ``"franka_panda"``, ``"xarm6"``) or a path to a ``.urdf`` file.
+        ``"franka_panda"``, ``"xarm6"``, ``"z1_like"``, ``"so100_like"``) or a path to a ``.urdf`` file.
     tip_link : last link of the chain (needed for branching trees).
     beyond_tip : ``"merge"`` or ``"drop"``: what to do with links beyond ``tip_link`` (required
         when there are any; :func:`~dynid_env.model.urdf.parse_urdf`).  Recorded in

@@ -74,3 +74,12 @@ def test_the_your_arm_flow_on_an_arm_with_one_sided_ranges(tmp_path, monkeypatch
     assert main(["validate", "result.json", "val.npz", "--json"]) == 0
     rms = np.array(json.loads(capsys.readouterr().out)["rms"])
     assert np.all(np.abs(rms / NOISE - 1) < 0.1), rms  # the residual is the sensor noise, within 10 %
+
+
+def test_the_robot_option_help_names_every_builtin():
+    import re
+
+    from dynid_env.cli._common import ROBOT_HELP
+    from dynid_env.model.robots import BUILTIN_ROBOTS
+
+    assert re.search(r"\((.*)\)", ROBOT_HELP).group(1).split(", ") == list(BUILTIN_ROBOTS)
