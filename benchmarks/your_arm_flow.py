@@ -94,12 +94,12 @@ def safety_of(path: Path) -> dict:
 
 
 def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float, rate: float, starts: int,
-         periods: int, clean: bool = True, extra_seeds=()) -> dict:
+         periods: int, clean: bool = True, extra_seeds=(), control_rate: float | None = None) -> dict:
     """docs/your-arm.md on ``robot`` in ``work``; returns the figures."""
     log: list = []
     walls: dict = {}
     common = ["-T", f"{period:g}", "--rate", f"{rate:g}", "--acceleration-limit", f"{acc:g}"]
-    noise = ["--noise-std", f"{noise_std:g}"]
+    noise = ["--noise-std", f"{noise_std:g}"] + ([] if control_rate is None else ["--control-rate", f"{control_rate:g}"])
     _, walls["design random"] = run(["design", "-r", robot, "--random", "0.8", *common, "--seed", "1", "-o", "random",
                                      "--quiet"], work, log)
     _, walls["design dopt"] = run(["design", "-r", robot, "-c", "dopt", "--starts", str(starts), *common, "-o",
@@ -141,7 +141,7 @@ def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float,
     bias = None
     if clean:  # the same run without sensor noise: what the simulation itself puts between estimate and truth
         _, walls["collect clean.npz"] = run(["collect", "design/trajectory.json", "-r", robot, "-o", "clean.npz",
-                                             "--periods", str(periods), "--seed", "2", "--quiet"], work, log)
+                                             "--periods", str(periods), "--seed", "2", "--quiet", *noise[2:]], work, log)
         _, walls["identify clean"] = run(["identify", "clean.npz", "--noise-var", f"{noise_std ** 2:g}", "-o",
                                           "clean.json", "--no-consistency"], work, log)
         err = np.array(json.loads((work / "clean.json").read_text())["theta"]) - np.array(result["truth"])
@@ -151,7 +151,7 @@ def flow(robot: str, work: Path, *, noise_std: float, acc: float, period: float,
                 "worst": result["param_names"][int(np.argmax(np.abs(z0)))]}
     refused = any(s["reason"] is not None or not s["complete"] for s in safety.values())
     return {
-        "robot": robot, "noise_std": noise_std,
+        "robot": robot, "noise_std": noise_std, "control_rate": control_rate or 1000.0,
         "design": {"feasible": bool(best["feasible"]), "F2": best["criteria"]["dopt"], "cond": best["criteria"]["cond"],
                    "torque_relative_max": max(best["torque"]["relative"]) if best.get("torque") else None,
                    "home": home.tolist(), "home_inside_limits": inside, "trajectories_start_at_home": homes},
@@ -184,7 +184,7 @@ def verdicts(f: dict) -> list[str]:
 
 def report(f: dict) -> str:
     d, i, v = f["design"], f["identify"], f["validate"]
-    lines = [f"== {f['robot']} (noise std {f['noise_std']:g} N m)",
+    lines = [f"== {f['robot']} (noise std {f['noise_std']:g} N m, control rate {f['control_rate']:g} Hz)",
              f"design: feasible {d['feasible']}, F2 {d['F2']:.2f}, cond {d['cond']:.1f}, peak torque "
              f"{d['torque_relative_max']:.2f} of the limit, home inside the limits {d['home_inside_limits']}, "
              f"every trajectory starts at home {all(d['trajectories_start_at_home'].values())}",
@@ -219,6 +219,7 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-std", type=float, default=None, help="override every arm's noise std (N m)")
     ap.add_argument("--noise-seeds", default="", help="extra noise seeds of the identification run, comma "
                     "separated (the distance's spread over draws; seed 2 is the flow's own)")
+    ap.add_argument("--control-rate", type=float, default=None, help="collect's --control-rate (Hz) [collect's 1000]")
     ap.add_argument("--no-clean", action="store_true", help="skip the noise-free run (the simulation's bias)")
     ap.add_argument("--json", default=None, help="write the figures to this JSON file")
     ap.add_argument("--keep", default=None, help="run in this folder (kept) instead of a temporary one")
@@ -233,7 +234,8 @@ def main(argv=None) -> int:
             try:
                 f = flow(robot, work, noise_std=a.noise_std or spec["noise_std"], acc=spec["acc"], period=a.period,
                          rate=a.rate, starts=a.starts, periods=a.periods, clean=not a.no_clean,
-                         extra_seeds=[int(x) for x in a.noise_seeds.split(",") if x])
+                         extra_seeds=[int(x) for x in a.noise_seeds.split(",") if x],
+                         control_rate=a.control_rate)
             except RuntimeError as exc:
                 print(f"== {robot}: FAILED\n{exc}", flush=True)
                 failed.append({"robot": robot, "error": str(exc)})
