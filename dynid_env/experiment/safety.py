@@ -127,8 +127,10 @@ class SafetySupervisor(Backend):
         rad beyond ``[lower, upper]`` tolerated before stopping (default 0.05).
     velocity_margin : float or array (n_dof,)
         rad/s beyond the velocity limit tolerated before stopping (default 0.5).
-    step_timeout : float
-        Wall-clock seconds one step may take (default 1.0).
+    step_timeout : float or "auto"
+        Wall-clock seconds one step may take.  ``"auto"`` (default): 1.0 for a backend that is not
+        deterministic (a real arm, a network bridge), none for a simulator, whose time stands
+        still while a step computes (a slow step on a loaded machine moves nothing).
     hold_time : float
         Seconds of backend time spent braking with ``on_stop="hold"`` (default 0.5).
     hold_kp, hold_kd : float or array (n_dof,)
@@ -209,7 +211,11 @@ class SafetySupervisor(Backend):
         self._q_lo_l, self._q_hi_l, self._v_max_l = self._q_lo.tolist(), self._q_hi.tolist(), self._v_max.tolist()
         if np.any(self._v_max <= 0) or np.any(self._q_lo >= self._q_hi):
             raise InputError("negative margins leave no allowed state: check position_margin and velocity_margin")
-        self.step_timeout = self._seconds(options.get("step_timeout", 1.0), "step_timeout")
+        timeout = options.get("step_timeout", "auto")
+        if isinstance(timeout, str) and timeout == "auto":
+            self.step_timeout = math.inf if backend.deterministic else 1.0
+        else:
+            self.step_timeout = self._seconds(timeout, "step_timeout")
         self.hold_time = self._seconds(options.get("hold_time", 0.5), "hold_time")
         self.hold_kp = _per_joint(options.get("hold_kp", 100.0), n, "hold_kp")
         self.hold_kd = _per_joint(options.get("hold_kd", 20.0), n, "hold_kd")

@@ -316,3 +316,22 @@ def test_the_supervisor_reads_the_contracts_facts_and_disable_through():
         assert not hasattr(sup, "step_reference")  # methods are never forwarded (they would bypass it)
     sup, backend = supervised()
     assert sup.disable() is None and backend.disabled == 1  # disable() reaches the drives
+
+
+def test_a_simulator_is_not_watched_by_the_wall_clock_unless_asked():
+    """A slow step of a deterministic (simulated) backend moves nothing: the default watchdog is
+    for real arms and bridges (not deterministic), where the drives keep going while we wait."""
+    def slow(k, s):
+        if k == 2:
+            time.sleep(0.06)
+
+    sup, backend = supervised(slow)
+    assert backend.deterministic and sup.step_timeout == float("inf")
+    for _ in range(3):
+        sup.step([0.0, 0.0])
+
+    class RealLike(FakeBackend):
+        deterministic = False
+
+    real = SafetySupervisor(RealLike(n_dof=2, effort=5.0), limits=LIMITS)
+    assert real.step_timeout == 1.0
