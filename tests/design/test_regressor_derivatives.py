@@ -53,8 +53,8 @@ def test_compiled_reverse_mode_state_gradient_equals_the_complex_step(name, extr
     from dynid_env.model import compiled_regressor
     from dynid_env.model.robots import load_robot
 
-    if not compiled_regressor.built():
-        pytest.skip("compiled kernel not built")
+    if not compiled_regressor.enabled():
+        pytest.skip(f"this run uses the numpy code: {compiled_regressor.status()}")
     model = load_robot(name, rotor_inertia=extras, coulomb_offset=extras)
     q, dq, ddq = states(model.n_dof, m=30, seed=3)
     G = np.random.default_rng(4).normal(size=(30, model.n_dof, model.n_params))
