@@ -8,10 +8,11 @@
   (start i uses default_rng([0, i])), with torques within 0.8 of the effort limits and without
   torque limits: median wall and CPU time per start, median iterations, median and best F2.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all] [--hops 1]
 
-``--all`` adds planar2 F4 and F1 starts over seeds 0..starts-1 (start 0 each) and criterion
-evaluations per second on W (4000 x 9).  Wall times depend on the load of the machine (printed);
+``--hops n`` runs the kuka_iiwa starts with ``n`` basin hops each (``design_trajectory(hops=n)``;
+default 0, as ``dynid design``).  ``--all`` adds planar2 F4 and F1 starts over seeds 0..starts-1
+(start 0 each) and criterion evaluations per second on W (4000 x 9).  Wall times depend on the load of the machine (printed);
 the CPU time of this process per start is printed beside them (the first start's includes the
 run's setup: the problem's bases and the identifiability check).
 """
@@ -96,6 +97,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--starts", type=int, default=8, help="seeded starts timed per setting [8]")
     ap.add_argument("--all", action="store_true", help="also F1 starts and criterion evaluation rates")
+    ap.add_argument("--hops", type=int, default=0, help="basin hops per kuka_iiwa start [0]")
     args = ap.parse_args(argv)
     model = Planar2PaperModel()
     limits = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
@@ -122,7 +124,9 @@ def main(argv=None) -> int:
     for label, lims in (("kuka_iiwa F2, torque <= 0.8 effort", lim), ("kuka_iiwa F2, no torque limit",
                                                                        lim.replaced(effort=np.inf))):
         # the starts of one run (start i uses default_rng([0, i])), as `dynid design --starts 8` runs them
-        r = run_starts(base, "dopt", args.starts, limits=lims, n_harmonics=5, period=10.0, rate=20.0)
+        r = run_starts(base, "dopt", args.starts, limits=lims, n_harmonics=5, period=10.0, rate=20.0,
+                       hops=args.hops)
+        label += f", {args.hops} hop{'s' if args.hops != 1 else ''}" if args.hops else ""
         print(f"{label:34s} median wall {np.median(r['wall']):.2f} s  cpu {np.median(r['cpu']):.2f} s "
               f"(mean {r['cpu'].mean():.2f}, max {r['cpu'].max():.2f})  iterations {np.median(r['iterations']):.0f}  median F2 "
               f"{np.median(r['dopt']):.2f}  best F2 {r['dopt'].min():.2f}  all feasible {r['feasible']}")

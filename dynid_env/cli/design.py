@@ -311,7 +311,8 @@ def run(args: argparse.Namespace) -> int:
         if args.quiet:
             return
         if isinstance(res, DesignProgress):
-            print(f"  start {i + 1}/{n}: stage {res.stage + 1}, iteration {res.iteration}, objective "
+            phase = "" if res.phase == "search" else f"{res.phase}, "
+            print(f"  start {i + 1}/{n}: {phase}stage {res.stage + 1}, iteration {res.iteration}, objective "
                   f"{res.value:.6g}, {res.elapsed:.0f}s", file=sys.stderr, flush=True)
             return
         bar = "#" * (i + 1) + "." * (n - i - 1)

@@ -45,6 +45,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from dynid_env.design.evaluator import Evaluator
+from dynid_env.design.hopping import hop, resolve_hops
 from dynid_env.design.limit_rows import PeakConstraints, SampleRows, TorquePeaks
 from dynid_env.design.problem import DesignProblem, joint_names
 from dynid_env.design.random_trajectory import random_excitation
@@ -72,8 +73,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
                       shortlist_iterations: int = 20, finalists: int = 1, progress=None,
                       progress_interval: float | None = None, limit_rows: str = "auto", floor=None, host=None,
-                      initial=None, workspace=None,
-                      **unknown) -> DesignResult:
+                      initial=None, workspace=None, hops=0, **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint and torque limits.
 
     Parameters
@@ -138,6 +138,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         for at most 24 free variables, peaks otherwise).
     initial : FourierTrajectory or None
         Start the first run from this trajectory instead of a random point.
+    hops : int or dict
+        Basin hopping after each start: that many perturb-and-repolish steps, or a dict of
+        :func:`~dynid_env.design.hopping.hop`'s settings (default 0: none; see docs/design.md).
 
     Returns
     -------
@@ -171,6 +174,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     form = crit.formulation(Sigma=sigma_for)
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
     resolve_limit_rows(limit_rows, problem)
+    hopping = resolve_hops(hops)
     check_identifiable(problem, np.random.default_rng([int(seed), 10_000]), start_scale)
     results = []
     for i in range(int(starts)):
@@ -189,6 +193,9 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
                         search_stride=search_stride, tick=tick, nit0=nit_short, limit_rows=limit_rows)
         run["nit"] += nit_short
+        if hopping["hops"]:
+            run = hop(problem, crit, run, np.random.default_rng([int(seed), i, 1]), _optimize, sign_eps=sign_eps,
+                      ftol=ftol, tick=tick, search_stride=search_stride, limit_rows=limit_rows, **hopping)
         res = _finish(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
         res.wall_time = time.perf_counter() - t0
         results.append(res)
@@ -202,7 +209,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                 "period": problem.period, "rate": problem.rate, "n_samples": problem.n_samples,
                 "limits": problem.limits.to_dict(), "q_home": problem.q_home.tolist(),
                 "torque_fraction": None if problem.torque is None else problem.torque.fraction,
-                "seed": int(seed), "starts": int(starts),
+                "seed": int(seed), "starts": int(starts), "hops": hopping,
                 "sign_eps": list(sign_eps), "maxiter": maxiter, "ftol": ftol,
                 "limit_rows": resolve_limit_rows(limit_rows, problem),
                 "param_names": list(getattr(model, "param_names", [])),
@@ -239,13 +246,13 @@ def _ticker(progress, interval, index, starts, t0):
         return None
     last = [t0]
 
-    def tick(stage, eps, iteration, value_fn):
+    def tick(stage, eps, iteration, value_fn, phase="search"):
         now = time.perf_counter()
         if now - last[0] >= interval:
             last[0] = now
             progress(index, starts, DesignProgress(index=index, starts=starts, stage=stage, eps=eps,
                                                    iteration=iteration, value=float(value_fn()),
-                                                   elapsed=now - t0))
+                                                   elapsed=now - t0, phase=phase))
     return tick
 
 

@@ -30,6 +30,7 @@ class DesignProgress:
     iteration : SLSQP iterations of this start so far
     value : float, the formulation's objective at the current iterate (smoothed model, search grid)
     elapsed : seconds since the start began
+    phase : "search" (screening, shortlist, continuation) or "hop k/n" (basin hopping)
     """
 
     index: int
@@ -39,6 +40,7 @@ class DesignProgress:
     iteration: int
     value: float
     elapsed: float
+    phase: str = "search"
 
 
 @dataclass
