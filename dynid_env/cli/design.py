@@ -95,6 +95,9 @@ def register(sub) -> None:
     p.add_argument("--starts", type=int, default=8, help="random feasible starts [8]")
     add_seed_option(p, "seed; start i uses default_rng([seed, i])")
     p.add_argument("--maxiter", type=int, default=300, help="SLSQP iterations per stage [300]")
+    p.add_argument("--hops", type=int, default=0, metavar="N",
+                   help="basin hops per start: perturb the start's optimum, re-polish, keep it if better "
+                        "(docs/design.md; about +1.2 s CPU per hop on a 7-joint arm) [0]")
     p.add_argument("--csv-rate", type=float, help="rate of the CSV samples for the controller, Hz [--rate]")
     p.add_argument("--random", type=float, metavar="FILL", default=None,
                    help="write a random, not optimised, trajectory whose largest signal reaches FILL (0-1] of "
@@ -324,7 +327,7 @@ def run(args: argparse.Namespace) -> int:
     result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, q_home=home, torque_fraction=torque_fraction,
-                               workspace=workspace,
+                               workspace=workspace, hops=args.hops,
                                progress=progress, progress_interval=PROGRESS_INTERVAL)
     best = result.best
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,

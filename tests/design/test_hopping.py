@@ -63,3 +63,20 @@ def test_hop_settings_are_checked():
                        ({"hops": 1, "kind": "swap"}, "kind"), ({"hops": 1, "scale": 0}, "scale")):
         with pytest.raises(InputError, match=match):
             resolve_hops(bad)
+
+
+def test_dynid_design_takes_hops_and_records_them(tmp_path, capsys):
+    from dynid_env.cli import main
+
+    out = tmp_path / "d"
+    args = ["design", "-r", "planar2", "-c", "dopt", "--starts", "1", "-T", "10", "--rate", "10", "-o", str(out)]
+    assert main([*args, "--hops", "1"]) == 0
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["settings"]["hops"]["hops"] == 1
+    with pytest.raises(SystemExit):
+        main([*args, "--hops", "x"])
+    assert "--hops" in capsys.readouterr().err
+    assert main([*args, "--hops", "-1"]) == 2
+    assert "hops" in capsys.readouterr().err
