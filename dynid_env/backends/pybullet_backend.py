@@ -274,6 +274,7 @@ class PyBulletBackend(Backend):
                 self.close()
                 raise
             self._setup_joints(p)
+            self._setup_inverse_dynamics(p)
             if self.friction_update == "implicit":
                 self._setup_implicit(p)
         finally:
@@ -380,17 +381,25 @@ class PyBulletBackend(Backend):
             eps_j = eps_j * (1.0 + share / share.max() * (gain[worst] / self.FRICTION_GAIN_LIMIT - 1.0))
         return eps_j
 
-    def _setup_implicit(self, p) -> None:
-        """What the implicit friction update needs each physics step: PyBullet's mass matrix and
-        bias torques at the current state (all movable joints; the locked ones held at 0)."""
+    def _setup_inverse_dynamics(self, p) -> None:
+        """PyBullet's inverse dynamics over all movable joints (the locked ones held at 0), which the
+        sensor's velocity-product correction (:meth:`_velocity_shift`) and the implicit update use."""
         c, body, cid = self._client, self._body, self._cid
         dofs = [j for j in range(c.getNumJoints(body)) if c.getJointInfo(body, j)[2] in (p.JOINT_REVOLUTE,
                                                                                            p.JOINT_PRISMATIC)]
         self._n_full = len(dofs)
         self._chain_pos = [dofs.index(j) for j in self._idx]
         self._whole = self._chain_pos == list(range(self._n)) and self._n_full == self._n  # no locked joints
-        self._mass_matrix_pb = functools.partial(p.calculateMassMatrix, body, physicsClientId=cid)
         self._bias_pb = functools.partial(p.calculateInverseDynamics, body, physicsClientId=cid)
+        self._zeros_full = [0.0] * self._n_full
+        # the chain first, then locked joints only: pad them with zeros
+        self._prefix = [0.0] * (self._n_full - self._n) if self._chain_pos == list(range(self._n)) else None
+
+    def _setup_implicit(self, p) -> None:
+        """What the implicit friction update needs each physics step: PyBullet's mass matrix and
+        bias torques at the current state (all movable joints; the locked ones held at 0)."""
+        body, cid = self._body, self._cid
+        self._mass_matrix_pb = functools.partial(p.calculateMassMatrix, body, physicsClientId=cid)
         from dynid_env.backends.bullet.reference import inverse_dynamics_gravity
 
         g = np.asarray(getattr(self.model, "gravity", (0.0, 0.0, -9.81)), dtype=float)
@@ -487,7 +496,7 @@ class PyBulletBackend(Backend):
         status = 1 if sat != tau else 0  # Status.TORQUE_SATURATED
         fv, fc, eps = self._fv_l, self._fc_l, self._eps_l
         tanh = math.tanh
-        dq_start = self._dq_l
+        q_start, dq_start = self._q_l, self._dq_l
         if self.friction_update == "implicit":
             f_mean, sensor = self._implicit_steps(sat)
         elif self._n_sub == 1:
@@ -496,21 +505,27 @@ class PyBulletBackend(Backend):
             self._set_torques(forces=link)
             self._step_sim()
             self._q_l, self._dq_l, _, _ = zip(*self._get_states())  # = self._read(), inlined
-            # the reading: link torque plus the model's friction (sgn), see the module docstring
-            sensor = [x + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
-                      for x, a, c, v in zip(link, fv, fc, dq_start)]
+            # the reading: link torque moved to the step's mean velocity, plus the model's friction
+            # (sgn) there, see the module docstring
+            mid = [0.5 * (a + b) for a, b in zip(dq_start, self._dq_l)]
+            shift = self._velocity_shift(q_start, dq_start, mid)
+            sensor = [x + d + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
+                      for x, d, a, c, v in zip(link, shift, fv, fc, mid)]
         else:
             f_sum = [0.0] * self._n
             corr = [0.0] * self._n
             for _ in range(self._n_sub):
-                dq = self._dq_l
-                th = [tanh(v / e) for v, e in zip(dq, eps)]
-                f = [a * v + c * t for a, c, v, t in zip(fv, fc, dq, th)]
+                q, dq = self._q_l, self._dq_l
+                f = [a * v + c * tanh(v / e) for a, c, e, v in zip(fv, fc, eps, dq)]
                 self._set_torques(forces=[s - x for s, x in zip(sat, f)])
                 self._step_sim()
                 self._read()
+                mid = [0.5 * (a + b) for a, b in zip(dq, self._dq_l)]
+                shift = self._velocity_shift(q, dq, mid)
                 f_sum = [x + y for x, y in zip(f_sum, f)]
-                corr = [x + c * ((v > 0.0) - (v < 0.0) - t) for x, c, v, t in zip(corr, fc, dq, th)]
+                # this physics step's reading less sat: -f + shift + the model's friction at mid
+                corr = [x - y + d + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
+                        for x, y, d, a, c, v in zip(corr, f, shift, fv, fc, mid)]
             f_mean = [x / self._n_sub for x in f_sum]
             sensor = [s + x / self._n_sub for s, x in zip(sat, corr)]
         self._t_steps += 1
@@ -519,7 +534,8 @@ class PyBulletBackend(Backend):
     def _implicit_steps(self, sat):
         """The physics steps of one control step with the backward-Euler friction
         (:mod:`dynid_env.backends.bullet.friction`); returns the mean friction applied and the
-        noise-free sensor reading (link torque plus the model's friction at each step's start)."""
+        noise-free sensor reading (link torque moved to each step's mean velocity plus the model's
+        friction there, as in :meth:`step_floats`)."""
         from dynid_env.backends.bullet.friction import backward_euler_velocity
 
         dt, n = self._physics_dt, self._n
@@ -528,7 +544,7 @@ class PyBulletBackend(Backend):
         model_sum = np.zeros(n)
         zeros = [0.0] * self._n_full
         for _ in range(self._n_sub):
-            dq = np.array(self._dq_l)
+            q, dq = self._q_l, np.array(self._dq_l)
             if self._whole:
                 q_full, dq_full = list(self._q_l), list(self._dq_l)
             else:
@@ -549,9 +565,29 @@ class PyBulletBackend(Backend):
             self._step_sim()
             self._read()
             f_sum += f
-            model_sum += self._fv * dq + self._fc * np.sign(dq)
+            mid = 0.5 * (dq + np.array(self._dq_l))
+            model_sum += self._fv * mid + self._fc * np.sign(mid) + self._velocity_shift(q, dq.tolist(), mid.tolist())
         f_mean = f_sum / self._n_sub
         return f_mean.tolist(), (sat_a - f_mean + model_sum / self._n_sub).tolist()
+
+    def _velocity_shift(self, q, dq, mid) -> list[float]:
+        """``h(q, mid) - h(q, dq)``: PyBullet's Coriolis and centrifugal torques at the physics step's
+        mean velocity ``mid`` less those at its start velocity ``dq`` (the step PyBullet took used
+        the latter), two inverse-dynamics calls at zero acceleration (gravity cancels)."""
+        bias = self._bias_pb
+        zeros = self._zeros_full
+        if self._whole:
+            return [a - b for a, b in zip(bias(q, mid, zeros), bias(q, dq, zeros))]
+        if self._prefix is not None:  # locked joints after the chain (Franka's fingers): padded with zeros
+            tail = self._prefix
+            q_full = [*q, *tail]
+            h_mid, h_start = bias(q_full, [*mid, *tail], zeros), bias(q_full, [*dq, *tail], zeros)
+            return [a - b for a, b in zip(h_mid[:self._n], h_start[:self._n])]
+        q_full, dq_full, mid_full = list(self._zeros_full), list(self._zeros_full), list(self._zeros_full)
+        for k, pos in enumerate(self._chain_pos):
+            q_full[pos], dq_full[pos], mid_full[pos] = q[k], dq[k], mid[k]
+        h_mid, h_start = bias(q_full, mid_full, self._zeros_full), bias(q_full, dq_full, self._zeros_full)
+        return [h_mid[pos] - h_start[pos] for pos in self._chain_pos]
 
     def _state(self, sensor, applied, f_mean, dq_start, status) -> BackendState:
         """Sensor readings and truth from the current simulator state, in one numpy allocation.

@@ -147,7 +147,9 @@ def test_coulomb_friction_holds_a_light_link_without_chatter(tmp_path):
 
 def test_sensor_reads_the_models_torque_at_the_state_it_belongs_to(xarm7):
     """As with the explicit update: the link torque (applied minus friction, what PyBullet's inverse
-    dynamics gives for the motion) plus the model's friction at the step's start, with sgn."""
+    dynamics gives for the motion) is the reading's motion part, and the reading is PyBullet's inverse
+    dynamics at the step's start position, mean velocity and mean acceleration plus the model's
+    friction (sgn) at that mean velocity."""
     fv, fc = xarm7.friction_viscous, xarm7.friction_coulomb
     with PyBulletBackend(model=xarm7) as b:
         assert b.friction_update == "implicit" and b.physics_dt == pytest.approx(1e-3)
@@ -162,7 +164,11 @@ def test_sensor_reads_the_models_torque_at_the_state_it_belongs_to(xarm7):
                                              list(new.truth["ddq"]), physicsClientId=cid)
             np.testing.assert_allclose(link, ref, atol=1e-9)
             dq, dq_end = state.truth["dq"], new.truth["dq"]
-            np.testing.assert_allclose(new.tau_measured, np.asarray(ref) + fv * dq + fc * np.sign(dq), atol=1e-9)
+            mid = 0.5 * (dq + dq_end)
+            ref_mid = p.calculateInverseDynamics(b._body, list(state.truth["q"]), list(mid), list(new.truth["ddq"]),
+                                                 physicsClientId=cid)
+            np.testing.assert_allclose(new.tau_measured, np.asarray(ref_mid) + fv * mid + fc * np.sign(mid),
+                                       atol=1e-9)
             # the friction applied is the friction at the step's end velocity (backward Euler)
             np.testing.assert_allclose(new.truth["tau_friction"], fv * dq_end + fc * np.tanh(dq_end / eps), atol=1e-9)
             state = new
@@ -213,8 +219,8 @@ def test_implicit_update_with_locked_joints_off_the_chain():
             err = 0.0
             for k in range(200):
                 new = b.step(hold + 0.5 * np.sin(0.02 * k + np.arange(6)))
-                tau = model.inverse_dynamics(state.truth["q"][None], state.truth["dq"][None],
-                                             new.truth["ddq"][None])[0]
+                mid = 0.5 * (state.truth["dq"] + new.truth["dq"])  # the velocity the reading belongs to
+                tau = model.inverse_dynamics(state.truth["q"][None], mid[None], new.truth["ddq"][None])[0]
                 err = max(err, float(np.abs(new.tau_measured - tau).max()))
                 state = new
             assert np.all(np.isfinite(state.truth["dq"])) and np.abs(state.truth["dq"]).max() < 1.0
@@ -246,6 +252,7 @@ def test_implicit_update_on_a_base_with_a_tilted_inertial(tmp_path):
             new = b.step([0.1])
             dq = new.truth["dq"]
             np.testing.assert_allclose(new.truth["tau_friction"], 2.0 * dq + 0.5 * np.tanh(dq / 3e-3), atol=1e-9)
-            tau = model.inverse_dynamics(state.truth["q"][None], state.truth["dq"][None], new.truth["ddq"][None])[0]
+            mid = 0.5 * (state.truth["dq"] + dq)  # the step's mean velocity: the reading's
+            tau = model.inverse_dynamics(state.truth["q"][None], mid[None], new.truth["ddq"][None])[0]
             np.testing.assert_allclose(new.tau_measured, tau, atol=1e-9)
             state = new

@@ -20,8 +20,14 @@ from dynid_env.backends.pybullet_backend import PyBulletBackend
 from dynid_env.experiment.runner import run_experiment
 
 
-def _rms_over_range(rec, model, ddq):
-    tau_model = model.inverse_dynamics(rec.q, rec.dq, ddq)
+def _sensor_velocity(rec, dt=1e-3):
+    """The velocity a reading belongs to: the mean over the step it was taken on (the sensor model of
+    pybullet_backend.py), from the recorded start velocity and mean acceleration of that step."""
+    return rec.dq + 0.5 * dt * rec.extras["truth_ddq"]
+
+
+def _rms_over_range(rec, model, ddq, dq=None):
+    tau_model = model.inverse_dynamics(rec.q, _sensor_velocity(rec) if dq is None else dq, ddq)
     span = rec.tau_measured.max(axis=0) - rec.tau_measured.min(axis=0)
     return np.sqrt(np.mean((rec.tau_measured - tau_model) ** 2, axis=0)) / span
 
@@ -66,8 +72,13 @@ def test_link_torque_matches_pybullet_inverse_dynamics(planar2):
             dq = state.truth["dq"]
             # friction applied: Fv dq + Fc tanh(dq/eps) at the start of the step
             np.testing.assert_allclose(new.truth["tau_friction"], fv * dq + fc * np.tanh(dq / eps), atol=1e-12)
-            # the sensor: PyBullet's link torque plus the model's friction
-            np.testing.assert_allclose(new.tau_measured, np.asarray(ref) + fv * dq + fc * np.sign(dq), atol=1e-9)
+            # the sensor: PyBullet's inverse dynamics at the step's start position, mean velocity and
+            # mean acceleration, plus the model's friction at that velocity
+            mid = 0.5 * (dq + new.truth["dq"])
+            ref_mid = p.calculateInverseDynamics(backend._body, list(state.truth["q"]), list(mid),
+                                                 list(new.truth["ddq"]), physicsClientId=cid)
+            np.testing.assert_allclose(new.tau_measured, np.asarray(ref_mid) + fv * mid + fc * np.sign(mid),
+                                       atol=1e-9)
             np.testing.assert_array_equal(new.truth["tau_applied"], tau)
             state = new
 

@@ -62,11 +62,15 @@ def test_position_noise_and_encoder_velocity(planar2):
 
 def test_torque_saturation_at_effort_limits(planar2):
     with PyBulletBackend(model=planar2, encoder_counts=None) as b:
-        b.reset([0.0, 0.0])
+        start = b.reset([0.0, 0.0])
         s = b.step([100.0, -3.0])
         assert s.status & Status.TORQUE_SATURATED
-        np.testing.assert_allclose(s.truth["tau_joint"], [15.0, -3.0])
-        np.testing.assert_allclose(s.tau_measured, [15.0, -3.0])
+        np.testing.assert_array_equal(s.truth["tau_applied"], [15.0, -3.0])
+        # the sensor reads the model's torque for the motion the saturated torque caused (the step's
+        # mean velocity: friction included)
+        mid = 0.5 * (start.truth["dq"] + s.truth["dq"])
+        tau = planar2.inverse_dynamics(start.truth["q"][None], mid[None], s.truth["ddq"][None])[0]
+        np.testing.assert_allclose(s.tau_measured, tau, atol=1e-9)
         assert not b.step([1.0, 1.0]).status & Status.TORQUE_SATURATED
 
 
