@@ -50,14 +50,19 @@ def test_recording_layout_metadata_and_progress(planar2):
     np.testing.assert_allclose(rec.by_period("q_ref")[0], rec.by_period("q_ref")[2])
     noise = rec.tau_measured - rec.extras["truth_tau"]
     np.testing.assert_allclose(noise.std(axis=0), [0.3, 0.05], rtol=0.2)
-    # row k: the noise-free reading is the model's torque at state k with the step's acceleration
+    # row k: the noise-free reading is the model's torque at state k's position with the step's mean
+    # velocity and acceleration (the sensor model of pybullet_backend.py)
     x = rec.extras
-    np.testing.assert_allclose(x["truth_tau"], planar2.inverse_dynamics(x["truth_q"], x["truth_dq"], x["truth_ddq"]),
-                               atol=1e-9)
-    # and, away from velocity reversals, the torque commanded at row k
+    mid = x["truth_dq"] + 0.5 * backend.control_dt * x["truth_ddq"]
+    np.testing.assert_allclose(x["truth_tau"], planar2.inverse_dynamics(x["truth_q"], mid, x["truth_ddq"]), atol=1e-9)
+    # and, away from velocity reversals, the torque commanded at row k moved from the step's start
+    # velocity (where PyBullet evaluated the friction and velocity products) to its mean velocity
     moving = np.abs(x["truth_dq"]) > 0.05  # |dq| > 6 eps: Fc (sgn - tanh) < 2e-6 N m
     assert moving.sum() > 100
-    np.testing.assert_allclose(x["truth_tau"][moving], rec.tau_commanded[moving], atol=2e-6)
+    shift = (planar2.inverse_dynamics(x["truth_q"], mid, x["truth_ddq"])
+             - planar2.inverse_dynamics(x["truth_q"], x["truth_dq"], x["truth_ddq"]))
+    assert np.abs(shift[moving]).max() > 1e-5  # the correction is there, and is what differs
+    np.testing.assert_allclose(x["truth_tau"][moving], rec.tau_commanded[moving] + shift[moving], atol=2e-6)
 
 
 def test_same_seed_same_recording(planar2):
