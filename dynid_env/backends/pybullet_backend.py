@@ -58,23 +58,39 @@ Sensors
   (motor + drive) and the joint bearing whose friction the model identifies,
   and reads the torque that the identification model
   :math:`\tau = Y(q,\dot q,\ddot q)\,\theta` (friction included, with
-  :math:`\operatorname{sgn}`) predicts for the simulated motion:
+  :math:`\operatorname{sgn}`) predicts for the simulated motion, evaluated where the step's
+  position, velocity and acceleration are consistent to second order in :math:`\Delta t`: at the
+  step's start position :math:`q`, its mean velocity :math:`\bar q = (\dot q + \dot q^+)/2` and
+  its mean acceleration :math:`\ddot q = (\dot q^+ - \dot q)/\Delta t`:
 
   .. math:: \tau_{sensor} = \operatorname{sat}(\tau_{cmd})
             - \bigl(F_v\,\dot q^* + F_c \tanh(\dot q^*/\varepsilon)\bigr)
-            + \bigl(F_v\,\dot q + F_c \operatorname{sgn}\dot q\bigr)
+            + \bigl(h(q,\bar q) - h(q,\dot q)\bigr)
+            + \bigl(F_v\,\bar q + F_c \operatorname{sgn}\bar q\bigr)
 
-  i.e. the torque that moved the links (:math:`\operatorname{sat}(\tau_{cmd})`
-  minus the simulator's friction) plus the model's friction at the state the reading belongs
-  to (the step's start); with the explicit update
-  :math:`\operatorname{sat}(\tau_{cmd}) + F_c(\operatorname{sgn}\dot q - \tanh(\dot q/\varepsilon))`.
+  i.e. the torque that moved the links (:math:`\operatorname{sat}(\tau_{cmd})` minus the
+  simulator's friction: :math:`M(q)\ddot q + h(q,\dot q)`, PyBullet's inverse dynamics of the
+  step), its velocity products :math:`h` (Coriolis and centrifugal; PyBullet's own, two
+  inverse-dynamics calls per physics step, :meth:`PyBulletBackend._velocity_shift`) moved from the
+  start velocity to the mean one, plus the model's friction at the mean velocity.  Why: PyBullet's
+  semi-implicit Euler step takes the friction and :math:`h` at the start velocity
+  :math:`\dot q`, which trails the motion by half a step (:math:`\dot q_k \approx \dot q(t_k -
+  \Delta t/2)` while :math:`q_k` and :math:`\ddot q_k` belong to :math:`t_k`); read there, the
+  sensor carried a torque error of about :math:`(\Delta t/2)(F_v + \partial h/\partial\dot q)\,\ddot q`
+  that identification from the continuous-time motion (the reference's derivatives, or the
+  filtered position's) took into the inertial parameters: a noise-free 7-joint identification sat
+  a Mahalanobis distance of 7-23 from the truth at 1 ms, 2-6 at 0.5 ms, 0.8-5.6 now at 1 ms
+  (``benchmarks/simulation_bias.py``, ``docs/environment.md``).  With ideal sensors
+  :math:`\tau_{sensor} = Y(q_k, \dot q_k + \tfrac{\Delta t}{2}\ddot q_k, \ddot q_k)\,\theta` to
+  rounding (``tests/backends/test_pybullet_consistency.py``); the recorded :math:`\dot q_k` stays
+  the simulator's state velocity (what an observation and a real arm's velocity are).
   The ``tanh`` regularisation is a numerical device of the simulator, not a
   property of the arm: it perturbs the motion slightly near velocity reversals but never the
-  torque-motion relation that identification relies on.  With the explicit update, away from
-  :math:`|\dot q| \lesssim 3\varepsilon` the reading equals the saturated
-  command.  Then seeded Gaussian noise (``torque_noise_std``, N*m, per joint)
-  and a constant ``torque_bias`` are added.  Over a control step with several
-  physics steps the reading is the mean.
+  torque-motion relation that identification relies on.  The reading therefore differs from the
+  saturated command by the half-step shift (of order :math:`10^{-4}` N m on planar2) and, within
+  :math:`|\dot q| \lesssim 3\varepsilon`, the Coulomb smoothing.  Then seeded Gaussian noise
+  (``torque_noise_std``, N*m, per joint) and a constant ``torque_bias`` are added.  Over a control
+  step with several physics steps the reading is the mean of the physics steps' readings.
 * **Position.**  An incremental encoder on the motor: ``encoder_counts`` counts
   per motor revolution behind a reduction ``gear_ratio`` give a joint
   resolution of :math:`2\pi / (\text{counts} \cdot \text{ratio})` rad; the

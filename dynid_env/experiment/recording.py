@@ -8,7 +8,10 @@ CSV log into one from a small column mapping (TOML, JSON or a dict), without cod
 
 Alignment: row ``k`` pairs the state ``(t_k, q_k, dq_k)`` with the torque the
 sensor read while the arm moved on from that state (see
-:mod:`dynid_env.plugins.backend`), so ``tau_measured[k] = Y(q_k, dq_k, ddq_k) theta + noise``.
+:mod:`dynid_env.plugins.backend`), so ``tau_measured[k] = Y(q_k, dq_k, ddq_k) theta + noise`` with
+the motion's velocity and acceleration at ``t_k``.  (In the PyBullet simulation that velocity is the
+step's mean, ``dq_k + dt/2 * ddq_k`` with the recorded state velocity ``dq_k`` half a physics step
+behind it: see :mod:`dynid_env.backends.pybullet_backend`.)
 """
 
 from __future__ import annotations
