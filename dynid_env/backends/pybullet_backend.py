@@ -524,9 +524,13 @@ class PyBulletBackend(Backend):
             # the reading: link torque moved to the step's mean velocity, plus the model's friction
             # (sgn) there, see the module docstring
             mid = [0.5 * (a + b) for a, b in zip(dq_start, self._dq_l)]
-            shift = self._velocity_shift(q_start, dq_start, mid)
-            sensor = [x + d + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
-                      for x, d, a, c, v in zip(link, shift, fv, fc, mid)]
+            if self._whole:  # _velocity_shift() inlined: h(q, mid) - h(q, dq)
+                h_mid = self._bias_pb(q_start, mid, self._zeros_full)
+                h_start = self._bias_pb(q_start, dq_start, self._zeros_full)
+            else:
+                h_mid, h_start = self._velocity_shift(q_start, dq_start, mid), self._zeros_full
+            sensor = [x + u - w + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
+                      for x, u, w, a, c, v in zip(link, h_mid, h_start, fv, fc, mid)]
         else:
             f_sum = [0.0] * self._n
             corr = [0.0] * self._n
