@@ -52,7 +52,7 @@ def mahalanobis2(result: dict, theta) -> float:
 
 
 def bias(robot: str, work: Path, *, noise_std: float, periods: int, control_rate: float | None,
-         design: str) -> dict:
+         design: str, derivative: str = "auto") -> dict:
     rate = [] if control_rate is None else ["--control-rate", f"{control_rate:g}"]
     how = ["--random", "0.8", "--seed", "1"] if design == "random" else ["-c", "dopt", "--starts", "1"]
     dynid(["design", "-r", robot, *how, "-T", "10", "--rate", "20", "--acceleration-limit", "5",
@@ -62,7 +62,7 @@ def bias(robot: str, work: Path, *, noise_std: float, periods: int, control_rate
         wall[f"collect {name}"] = dynid(["collect", "random/trajectory.json", "-r", robot, "-o", f"{name}.npz",
                                          "--periods", str(periods), *noise, *rate, "--quiet"], work)
         dynid(["identify", f"{name}.npz", "--noise-var", f"{noise_std ** 2:g}", "-o", f"{name}.json",
-               "--no-consistency"], work)
+               "--no-consistency", "--derivative", derivative], work)
     noisy = json.loads((work / "noisy.json").read_text())
     clean = json.loads((work / "clean.json").read_text())
     n = len(noisy["theta"])
@@ -83,6 +83,7 @@ def main(argv=None) -> int:
     ap.add_argument("--design", choices=("dopt", "random"), default="dopt",
                     help="the identification trajectory: D-optimal (one start, as docs/your-arm.md) or random "
                          "(--random 0.8 --seed 1) [dopt]")
+    ap.add_argument("--derivative", default="auto", help="identify's --derivative [auto: the reference's]")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     figures = []
@@ -93,7 +94,7 @@ def main(argv=None) -> int:
             work = root / Path(robot).stem
             work.mkdir()
             f = bias(robot, work, noise_std=a.noise_std, periods=a.periods, control_rate=a.control_rate,
-                      design=a.design)
+                      design=a.design, derivative=a.derivative)
             figures.append(f)
             print(f"{Path(robot).stem} ({f['n']} base parameters, {f['control_rate']:g} Hz): noise-free d2 "
                   f"{f['d2_noise_free']:.2f} (max |z| {f['max_abs_z_noise_free']:.2f}, {f['worst']}), noisy d2 "
