@@ -6,11 +6,16 @@ timing contract, ``docs/environment.md``):
 
 .. math::
 
-    \tau_k = Y(q_k, \dot q_k, \ddot q_k)\,\beta + \varepsilon_k, \qquad
+    \tau_k = Y(q_k, \bar q_k, \ddot q_k)\,\beta + \varepsilon_k, \qquad
+    \bar q_k = (\dot q_k + \dot q_{k+1}) / 2, \qquad
     \ddot q_k = (\dot q_{k+1} - \dot q_k) / \Delta t,
 
 with :math:`q_k, \dot q_k` from ``obs``, :math:`\dot q_{k+1}` and the torque reading
-:math:`\tau_k` (measured while the action was held) from ``next_obs``.  :class:`TransitionRows`
+:math:`\tau_k` (measured while the action was held) from ``next_obs``.  The velocity is the step's
+mean, the motion's velocity at :math:`t_k` to second order and the one the PyBullet backend's torque
+sensor reads at (``docs/environment.md``: the state velocity trails the motion by half a step);
+``velocity="start"`` takes :math:`\dot q_k` instead, the relation of the ``"fake"`` backend, which
+integrates the model itself.  :class:`TransitionRows`
 turns such a transition into an :class:`~dynid_env.plugins.estimator.IdentificationData` of one
 sample (``n_dof`` rows) that ``RecursiveLeastSquares.partial_fit`` (``"rls"``) takes as it is::
 
@@ -49,9 +54,15 @@ class TransitionRows:
         the env's information model or else the numerical base parameters of its robot.
     sigma2 : array (n_dof,), optional
         Torque-noise variances (N²m²) put in ``Sigma`` (``None``: unknown).
+    velocity : {"mean", "start"}
+        The velocity of a row: the step's mean ``(dq_k + dq_{k+1}) / 2`` (default, the PyBullet
+        sensor's) or its start ``dq_k`` (the fake backend's).
     """
 
-    def __init__(self, env, *, model=None, sigma2=None) -> None:
+    def __init__(self, env, *, model=None, sigma2=None, velocity="mean") -> None:
+        if velocity not in ("mean", "start"):
+            raise InputError(f"velocity must be 'mean' or 'start', got {velocity!r}")
+        self.velocity = velocity
         env = getattr(env, "unwrapped", env)
         if getattr(env, "action_repeat", 1) != 1:
             raise InputError(f"TransitionRows needs action_repeat=1, got action_repeat={env.action_repeat}: "
@@ -81,14 +92,16 @@ class TransitionRows:
             self.Sigma = s
 
     def states(self, obs, next_obs):
-        """``(q, dq, ddq, tau)`` of the transition, arrays of shape (n_dof,)."""
+        """``(q, dq, ddq, tau)`` of the transition, arrays of shape (n_dof,) (``dq`` as ``velocity`` says)."""
         n = self.n_dof
         obs, next_obs = np.asarray(obs, float), np.asarray(next_obs, float)
         if obs.ndim != 1 or obs.shape != next_obs.shape or obs.shape[0] < 3 * n:
             raise ShapeError(f"expected two observations of the same shape (>= {3 * n},), got "
                              f"{obs.shape} and {next_obs.shape}")
-        q, dq = obs[:n], obs[n:2 * n]
-        ddq = (next_obs[n:2 * n] - dq) / self.dt
+        q, dq, dq_next = obs[:n], obs[n:2 * n], next_obs[n:2 * n]
+        ddq = (dq_next - dq) / self.dt
+        if self.velocity == "mean":
+            dq = 0.5 * (dq + dq_next)
         return q, dq, ddq, next_obs[2 * n:3 * n]
 
     def __call__(self, obs, next_obs) -> IdentificationData:

@@ -32,7 +32,22 @@ def test_transition_rows_reproduce_the_measured_torque_on_ideal_sensors():
         obs = next_obs
     with pytest.raises(ShapeError):
         rows(obs[:3], next_obs)
+    # the start velocity instead misses the PyBullet reading by the half-step shift
+    start = TransitionRows(env, sigma2=[2.0, 0.5], velocity="start")
+    miss = start(obs, next_obs).W @ beta - data.tau
+    assert np.abs(miss).max() > 1e-6
+    with pytest.raises(InputError, match="velocity"):
+        TransitionRows(env, velocity="end")
     env.close()
+    fake = TorqueArmEnv(backend="fake", reference=excitation(2, 2.0), truth_in_info=False)
+    rows = TransitionRows(fake, velocity="start")  # the fake integrates the model: its reading is at dq_k
+    obs, _ = fake.reset(seed=0)
+    for _ in range(20):
+        next_obs, *_ = fake.step(rng.uniform(-3, 3, size=2))
+        np.testing.assert_allclose(rows(obs, next_obs).W @ rows.true_params(), rows.states(obs, next_obs)[3],
+                                   atol=1e-9)
+        obs = next_obs
+    fake.close()
     slow = TorqueArmEnv(action_repeat=5)
     with pytest.raises(InputError, match="action_repeat=1"):
         TransitionRows(slow)
