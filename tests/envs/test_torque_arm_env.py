@@ -96,7 +96,7 @@ def test_nan_action_and_out_of_box_actions():
     with pytest.raises(ShapeError, match=r"shape \(2,\)"):
         env.step(np.zeros(3))
     _, _, _, _, info = env.step(np.array([40.0, -1.0]))
-    assert info["action_clipped"] and info["truth"]["tau_joint"][0] == 15.0
+    assert info["action_clipped"] and info["truth"]["tau_applied"][0] == 15.0
     np.testing.assert_allclose(info["tau_commanded"], [15.0, -1.0])
     env.close()
     strict = TorqueArmEnv(out_of_box="raise")
