@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from dynid_env.backends.pybullet_backend import PyBulletBackend
+from dynid_env.model.robots import load_robot
 from dynid_env.errors import (
     BackendError,
     BackendTimeoutError,
@@ -217,7 +218,12 @@ def test_saturation_is_flagged(server):
         net.reset(Q0)
         state = net.step([1e3, 0.0])
         assert state.status & Status.TORQUE_SATURATED
-        assert state.tau_measured[0] == pytest.approx(net.effort_limits[0])
+        # the simulated sensor reads the saturated torque plus the bearing friction at the step's
+        # mean velocity (the server simulates planar2)
+        planar2 = load_robot("planar2")
+        fc, fv = planar2.friction_coulomb[0], planar2.friction_viscous[0]
+        mid = 0.5 * state.dq[0]  # from rest
+        assert state.tau_measured[0] == pytest.approx(net.effort_limits[0] + fc + fv * mid, abs=0.02)
 
 
 def test_reference_mode_holds_the_arm(server):
