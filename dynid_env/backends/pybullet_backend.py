@@ -58,23 +58,39 @@ Sensors
   (motor + drive) and the joint bearing whose friction the model identifies,
   and reads the torque that the identification model
   :math:`\tau = Y(q,\dot q,\ddot q)\,\theta` (friction included, with
-  :math:`\operatorname{sgn}`) predicts for the simulated motion:
+  :math:`\operatorname{sgn}`) predicts for the simulated motion, evaluated where the step's
+  position, velocity and acceleration are consistent to second order in :math:`\Delta t`: at the
+  step's start position :math:`q`, its mean velocity :math:`\bar q = (\dot q + \dot q^+)/2` and
+  its mean acceleration :math:`\ddot q = (\dot q^+ - \dot q)/\Delta t`:
 
   .. math:: \tau_{sensor} = \operatorname{sat}(\tau_{cmd})
             - \bigl(F_v\,\dot q^* + F_c \tanh(\dot q^*/\varepsilon)\bigr)
-            + \bigl(F_v\,\dot q + F_c \operatorname{sgn}\dot q\bigr)
+            + \bigl(h(q,\bar q) - h(q,\dot q)\bigr)
+            + \bigl(F_v\,\bar q + F_c \operatorname{sgn}\bar q\bigr)
 
-  i.e. the torque that moved the links (:math:`\operatorname{sat}(\tau_{cmd})`
-  minus the simulator's friction) plus the model's friction at the state the reading belongs
-  to (the step's start); with the explicit update
-  :math:`\operatorname{sat}(\tau_{cmd}) + F_c(\operatorname{sgn}\dot q - \tanh(\dot q/\varepsilon))`.
+  i.e. the torque that moved the links (:math:`\operatorname{sat}(\tau_{cmd})` minus the
+  simulator's friction: :math:`M(q)\ddot q + h(q,\dot q)`, PyBullet's inverse dynamics of the
+  step), its velocity products :math:`h` (Coriolis and centrifugal; PyBullet's own, two
+  inverse-dynamics calls per physics step, :meth:`PyBulletBackend._velocity_shift`) moved from the
+  start velocity to the mean one, plus the model's friction at the mean velocity.  Why: PyBullet's
+  semi-implicit Euler step takes the friction and :math:`h` at the start velocity
+  :math:`\dot q`, which trails the motion by half a step (:math:`\dot q_k \approx \dot q(t_k -
+  \Delta t/2)` while :math:`q_k` and :math:`\ddot q_k` belong to :math:`t_k`); read there, the
+  sensor carried a torque error of about :math:`(\Delta t/2)(F_v + \partial h/\partial\dot q)\,\ddot q`
+  that identification from the continuous-time motion (the reference's derivatives, or the
+  filtered position's) took into the inertial parameters: a noise-free 7-joint identification sat
+  a Mahalanobis distance of 7-23 from the truth at 1 ms, 2-6 at 0.5 ms, 0.8-5.6 now at 1 ms
+  (``benchmarks/simulation_bias.py``, ``docs/environment.md``).  With ideal sensors
+  :math:`\tau_{sensor} = Y(q_k, \dot q_k + \tfrac{\Delta t}{2}\ddot q_k, \ddot q_k)\,\theta` to
+  rounding (``tests/backends/test_pybullet_consistency.py``); the recorded :math:`\dot q_k` stays
+  the simulator's state velocity (what an observation and a real arm's velocity are).
   The ``tanh`` regularisation is a numerical device of the simulator, not a
   property of the arm: it perturbs the motion slightly near velocity reversals but never the
-  torque-motion relation that identification relies on.  With the explicit update, away from
-  :math:`|\dot q| \lesssim 3\varepsilon` the reading equals the saturated
-  command.  Then seeded Gaussian noise (``torque_noise_std``, N*m, per joint)
-  and a constant ``torque_bias`` are added.  Over a control step with several
-  physics steps the reading is the mean.
+  torque-motion relation that identification relies on.  The reading therefore differs from the
+  saturated command by the half-step shift (of order :math:`10^{-4}` N m on planar2) and, within
+  :math:`|\dot q| \lesssim 3\varepsilon`, the Coulomb smoothing.  Then seeded Gaussian noise
+  (``torque_noise_std``, N*m, per joint) and a constant ``torque_bias`` are added.  Over a control
+  step with several physics steps the reading is the mean of the physics steps' readings.
 * **Position.**  An incremental encoder on the motor: ``encoder_counts`` counts
   per motor revolution behind a reduction ``gear_ratio`` give a joint
   resolution of :math:`2\pi / (\text{counts} \cdot \text{ratio})` rad; the
@@ -274,6 +290,7 @@ class PyBulletBackend(Backend):
                 self.close()
                 raise
             self._setup_joints(p)
+            self._setup_inverse_dynamics(p)
             if self.friction_update == "implicit":
                 self._setup_implicit(p)
         finally:
@@ -380,17 +397,25 @@ class PyBulletBackend(Backend):
             eps_j = eps_j * (1.0 + share / share.max() * (gain[worst] / self.FRICTION_GAIN_LIMIT - 1.0))
         return eps_j
 
-    def _setup_implicit(self, p) -> None:
-        """What the implicit friction update needs each physics step: PyBullet's mass matrix and
-        bias torques at the current state (all movable joints; the locked ones held at 0)."""
+    def _setup_inverse_dynamics(self, p) -> None:
+        """PyBullet's inverse dynamics over all movable joints (the locked ones held at 0), which the
+        sensor's velocity-product correction (:meth:`_velocity_shift`) and the implicit update use."""
         c, body, cid = self._client, self._body, self._cid
         dofs = [j for j in range(c.getNumJoints(body)) if c.getJointInfo(body, j)[2] in (p.JOINT_REVOLUTE,
                                                                                            p.JOINT_PRISMATIC)]
         self._n_full = len(dofs)
         self._chain_pos = [dofs.index(j) for j in self._idx]
         self._whole = self._chain_pos == list(range(self._n)) and self._n_full == self._n  # no locked joints
-        self._mass_matrix_pb = functools.partial(p.calculateMassMatrix, body, physicsClientId=cid)
         self._bias_pb = functools.partial(p.calculateInverseDynamics, body, physicsClientId=cid)
+        self._zeros_full = [0.0] * self._n_full
+        # the chain first, then locked joints only: pad them with zeros
+        self._prefix = [0.0] * (self._n_full - self._n) if self._chain_pos == list(range(self._n)) else None
+
+    def _setup_implicit(self, p) -> None:
+        """What the implicit friction update needs each physics step: PyBullet's mass matrix and
+        bias torques at the current state (all movable joints; the locked ones held at 0)."""
+        body, cid = self._body, self._cid
+        self._mass_matrix_pb = functools.partial(p.calculateMassMatrix, body, physicsClientId=cid)
         from dynid_env.backends.bullet.reference import inverse_dynamics_gravity
 
         g = np.asarray(getattr(self.model, "gravity", (0.0, 0.0, -9.81)), dtype=float)
@@ -487,7 +512,7 @@ class PyBulletBackend(Backend):
         status = 1 if sat != tau else 0  # Status.TORQUE_SATURATED
         fv, fc, eps = self._fv_l, self._fc_l, self._eps_l
         tanh = math.tanh
-        dq_start = self._dq_l
+        q_start, dq_start = self._q_l, self._dq_l
         if self.friction_update == "implicit":
             f_mean, sensor = self._implicit_steps(sat)
         elif self._n_sub == 1:
@@ -496,21 +521,31 @@ class PyBulletBackend(Backend):
             self._set_torques(forces=link)
             self._step_sim()
             self._q_l, self._dq_l, _, _ = zip(*self._get_states())  # = self._read(), inlined
-            # the reading: link torque plus the model's friction (sgn), see the module docstring
-            sensor = [x + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
-                      for x, a, c, v in zip(link, fv, fc, dq_start)]
+            # the reading: link torque moved to the step's mean velocity, plus the model's friction
+            # (sgn) there, see the module docstring
+            mid = [0.5 * (a + b) for a, b in zip(dq_start, self._dq_l)]
+            if self._whole:  # _velocity_shift() inlined: h(q, mid) - h(q, dq)
+                h_mid = self._bias_pb(q_start, mid, self._zeros_full)
+                h_start = self._bias_pb(q_start, dq_start, self._zeros_full)
+            else:
+                h_mid, h_start = self._velocity_shift(q_start, dq_start, mid), self._zeros_full
+            sensor = [x + u - w + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
+                      for x, u, w, a, c, v in zip(link, h_mid, h_start, fv, fc, mid)]
         else:
             f_sum = [0.0] * self._n
             corr = [0.0] * self._n
             for _ in range(self._n_sub):
-                dq = self._dq_l
-                th = [tanh(v / e) for v, e in zip(dq, eps)]
-                f = [a * v + c * t for a, c, v, t in zip(fv, fc, dq, th)]
+                q, dq = self._q_l, self._dq_l
+                f = [a * v + c * tanh(v / e) for a, c, e, v in zip(fv, fc, eps, dq)]
                 self._set_torques(forces=[s - x for s, x in zip(sat, f)])
                 self._step_sim()
                 self._read()
+                mid = [0.5 * (a + b) for a, b in zip(dq, self._dq_l)]
+                shift = self._velocity_shift(q, dq, mid)
                 f_sum = [x + y for x, y in zip(f_sum, f)]
-                corr = [x + c * ((v > 0.0) - (v < 0.0) - t) for x, c, v, t in zip(corr, fc, dq, th)]
+                # this physics step's reading less sat: -f + shift + the model's friction at mid
+                corr = [x - y + d + a * v + (c if v > 0.0 else -c if v < 0.0 else 0.0)
+                        for x, y, d, a, c, v in zip(corr, f, shift, fv, fc, mid)]
             f_mean = [x / self._n_sub for x in f_sum]
             sensor = [s + x / self._n_sub for s, x in zip(sat, corr)]
         self._t_steps += 1
@@ -519,7 +554,8 @@ class PyBulletBackend(Backend):
     def _implicit_steps(self, sat):
         """The physics steps of one control step with the backward-Euler friction
         (:mod:`dynid_env.backends.bullet.friction`); returns the mean friction applied and the
-        noise-free sensor reading (link torque plus the model's friction at each step's start)."""
+        noise-free sensor reading (link torque moved to each step's mean velocity plus the model's
+        friction there, as in :meth:`step_floats`)."""
         from dynid_env.backends.bullet.friction import backward_euler_velocity
 
         dt, n = self._physics_dt, self._n
@@ -528,7 +564,7 @@ class PyBulletBackend(Backend):
         model_sum = np.zeros(n)
         zeros = [0.0] * self._n_full
         for _ in range(self._n_sub):
-            dq = np.array(self._dq_l)
+            q, dq = self._q_l, np.array(self._dq_l)
             if self._whole:
                 q_full, dq_full = list(self._q_l), list(self._dq_l)
             else:
@@ -549,9 +585,29 @@ class PyBulletBackend(Backend):
             self._step_sim()
             self._read()
             f_sum += f
-            model_sum += self._fv * dq + self._fc * np.sign(dq)
+            mid = 0.5 * (dq + np.array(self._dq_l))
+            model_sum += self._fv * mid + self._fc * np.sign(mid) + self._velocity_shift(q, dq.tolist(), mid.tolist())
         f_mean = f_sum / self._n_sub
         return f_mean.tolist(), (sat_a - f_mean + model_sum / self._n_sub).tolist()
+
+    def _velocity_shift(self, q, dq, mid) -> list[float]:
+        """``h(q, mid) - h(q, dq)``: PyBullet's Coriolis and centrifugal torques at the physics step's
+        mean velocity ``mid`` less those at its start velocity ``dq`` (the step PyBullet took used
+        the latter), two inverse-dynamics calls at zero acceleration (gravity cancels)."""
+        bias = self._bias_pb
+        zeros = self._zeros_full
+        if self._whole:
+            return [a - b for a, b in zip(bias(q, mid, zeros), bias(q, dq, zeros))]
+        if self._prefix is not None:  # locked joints after the chain (Franka's fingers): padded with zeros
+            tail = self._prefix
+            q_full = [*q, *tail]
+            h_mid, h_start = bias(q_full, [*mid, *tail], zeros), bias(q_full, [*dq, *tail], zeros)
+            return [a - b for a, b in zip(h_mid[:self._n], h_start[:self._n])]
+        q_full, dq_full, mid_full = list(self._zeros_full), list(self._zeros_full), list(self._zeros_full)
+        for k, pos in enumerate(self._chain_pos):
+            q_full[pos], dq_full[pos], mid_full[pos] = q[k], dq[k], mid[k]
+        h_mid, h_start = bias(q_full, mid_full, self._zeros_full), bias(q_full, dq_full, self._zeros_full)
+        return [h_mid[pos] - h_start[pos] for pos in self._chain_pos]
 
     def _state(self, sensor, applied, f_mean, dq_start, status) -> BackendState:
         """Sensor readings and truth from the current simulator state, in one numpy allocation.
