@@ -1,5 +1,5 @@
 """Adaptive control helpers: TransitionRows pairs transitions as identification does, the public
-reference, and docs/examples/adaptive_control.py (adaptive computed torque + online RLS)."""
+reference, and docs/examples/adaptive_control.py (adaptive computed torque + online RLS or a chunked EKF)."""
 
 from __future__ import annotations
 
@@ -81,3 +81,20 @@ def test_adaptive_computed_torque_with_online_rls_converges(capsys):
     assert out["rel_err"][excited].max() < 5.0
     assert out["max_err_last_s"] < 0.1 * out["max_err_first_s"]  # the adapted model tracks better
     assert "largest error on the 4 excited parameters" in capsys.readouterr().out
+
+
+def test_adaptive_computed_torque_with_a_chunked_ekf_converges(capsys):
+    # the same controller on ExtendedKalmanFilter.partial_fit over 0.25 s chunks (≈ 6 s CPU)
+    main = runpy.run_path(str(EXAMPLE))["main"]
+    out = main(estimator="ekf")
+    assert out["estimator"] == "ekf" and out["seconds"] == pytest.approx(20.0) and not out["terminated"]
+    excited = out["excited"]  # judged by the RLS covariance on the same rows
+    assert excited.sum() >= 4
+    assert np.all(out["rel_err"][excited] < 30.0)  # better than the prior on every excited parameter
+    assert out["rel_err"][excited].max() < 5.0  # measured: 3.05 % (ZZ1R), RLS 3.35 %
+    assert np.all(out["rel_std"][excited] < 2.5)  # the EKF's own std agrees on what is excited
+    assert out["max_err_last_s"] < 0.1 * out["max_err_first_s"]
+    printed = capsys.readouterr().out
+    assert "an EKF (0.25 s chunks" in printed and "largest error on the 4 excited parameters" in printed
+    with pytest.raises(ValueError, match="estimator"):
+        main(estimator="ukf")
