@@ -56,26 +56,13 @@ def _chain(model):
 
 
 def link_origins(model, q) -> np.ndarray:
-    """Origins of the links (their joint frames) in the base frame, shape (M, n_dof, 3); complex-safe."""
-    chain = _chain(model)
-    q = np.atleast_2d(q)
-    m = q.shape[0]
-    dtype = np.result_type(q, float)
-    R = np.broadcast_to(np.eye(3), (m, 3, 3)).astype(dtype)
-    p = np.zeros((m, 3), dtype)
-    out = np.empty((m, len(chain.joints), 3), dtype)
-    for i, joint in enumerate(chain.joints):
-        p = p + R @ joint.origin_p
-        R = R @ joint.origin_R
-        out[:, i] = p
-        a = np.asarray(joint.axis, dtype=float)
-        if joint.kind == "prismatic":
-            p = p + (R @ a) * q[:, i:i + 1]
-        else:
-            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-            s, c = np.sin(q[:, i])[:, None, None], np.cos(q[:, i])[:, None, None]
-            R = R @ (np.eye(3) + s * K + (1 - c) * (K @ K))
-    return out
+    """Origins of the link frames in the base frame, shape (M, n_dof, 3); complex-safe.
+
+    A prismatic link's origin includes its slide (the link's own frame, as
+    :func:`~dynid_env.model.kinematics.link_frames` gives it)."""
+    from dynid_env.model.kinematics import link_frames
+
+    return link_frames(model, q)[1]
 
 
 class Floor(WorkspaceConstraint):

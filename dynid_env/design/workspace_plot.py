@@ -16,6 +16,7 @@ import numpy as np
 
 from dynid_env.design.workspace import _chain, link_origins
 from dynid_env.files import atomic_write
+from dynid_env.model.kinematics import link_frames
 from dynid_env.trajectory.fourier import time_grid
 
 __all__ = ["tip_path", "plot_workspace"]
@@ -24,22 +25,10 @@ __all__ = ["tip_path", "plot_workspace"]
 def tip_path(model, q) -> np.ndarray:
     """Origin of the tip link's frame (the end of the chain) in the base frame, shape (M, 3)."""
     chain = _chain(model)
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    R = np.broadcast_to(np.eye(3), (q.shape[0], 3, 3)).copy()
-    p = np.zeros((q.shape[0], 3))
-    for i, joint in enumerate(chain.joints):
-        p = p + R @ joint.origin_p
-        R = R @ joint.origin_R
-        a = np.asarray(joint.axis, dtype=float)
-        if joint.kind == "prismatic":
-            p = p + (R @ a) * q[:, i:i + 1]
-        else:  # Rodrigues: rotation by q about the unit axis a
-            c, s = np.cos(q[:, i])[:, None, None], np.sin(q[:, i])[:, None, None]
-            K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-            R = R @ (np.eye(3) + s * K + (1 - c) * (K @ K))
+    R, p = link_frames(model, np.atleast_2d(np.asarray(q, dtype=float)))
     last = chain.joints[-1]
     tip = np.zeros(3) if getattr(last, "tip_p", None) is None else np.asarray(last.tip_p, dtype=float)
-    return p + R @ tip
+    return p[:, -1] + R[:, -1] @ tip
 
 
 def plot_workspace(model, trajectory, path, *, rate: float = 100.0, floor: float | None = None,
