@@ -116,4 +116,5 @@ def reject_unknown(kwargs: dict, where: str, allowed: Sequence[str]) -> None:
         if key not in allowed:
             close = difflib.get_close_matches(key, list(allowed), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise UnknownOptionError(f"{where} got an unknown option {key!r}{hint} (known: {', '.join(sorted(allowed))})")
+            known = ", ".join(sorted(allowed)) or "none"
+            raise UnknownOptionError(f"{where} got an unknown option {key!r}{hint} (known: {known})")

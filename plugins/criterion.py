@@ -21,7 +21,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from dynid_env.errors import InputError, UnknownOptionError
+from dynid_env.errors import InputError
+from dynid_env.input_checks import reject_unknown
 
 __all__ = ["Criterion", "Formulation", "RankOneRows", "check_option"]
 
@@ -60,16 +61,7 @@ class Criterion:
     summary: ClassVar[str] = ""
 
     def __init__(self, **options: Any) -> None:
-        unknown = {k: v for k, v in options.items() if k not in self.defaults}
-        if unknown:
-            import difflib
-
-            key = next(iter(unknown))
-            close = difflib.get_close_matches(key, list(self.defaults), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            known = ", ".join(sorted(self.defaults)) or "none"
-            raise UnknownOptionError(f"criterion {self.name!r} got an unknown option {key!r}{hint} "
-                                     f"(known options: {known})")
+        reject_unknown(options, f"criterion {self.name!r}", self.defaults)
         self.options = {**self.defaults, **options}
         for key, value in self.options.items():
             setattr(self, key, value)

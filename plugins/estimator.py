@@ -23,7 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from dynid_env.errors import InputError, NonFiniteError, NotFittedError, ShapeError, UnknownOptionError
+from dynid_env.errors import InputError, NonFiniteError, NotFittedError, ShapeError
+from dynid_env.input_checks import reject_unknown
 
 __all__ = ["Estimator", "IdentificationData"]
 
@@ -342,16 +343,7 @@ class Estimator:
 
     def __init__(self, **kwargs):
         params = self._param_defaults()
-        for key in kwargs:
-            if key not in params:
-                import difflib
-
-                close = difflib.get_close_matches(key, list(params), n=1)
-                hint = f"; did you mean {close[0]!r}?" if close else ""
-                known = ", ".join(sorted(params)) or "none"
-                raise UnknownOptionError(
-                    f"{type(self).__name__} got an unknown option {key!r}{hint} (known: {known})"
-                )
+        reject_unknown(kwargs, type(self).__name__, params)
         params.update(kwargs)
         for key, value in params.items():
             setattr(self, key, value)

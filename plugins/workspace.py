@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from dynid_env.errors import InputError, UnknownOptionError
+from dynid_env.errors import InputError
+from dynid_env.input_checks import reject_unknown
 
 __all__ = ["WorkspaceConstraint", "check_number"]
 
@@ -59,15 +60,7 @@ class WorkspaceConstraint:
     model = None
 
     def __init__(self, **options: Any) -> None:
-        unknown = [k for k in options if k not in self.defaults]
-        if unknown:
-            import difflib
-
-            key = unknown[0]
-            close = difflib.get_close_matches(key, list(self.defaults), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise UnknownOptionError(f"workspace constraint {self.name!r} got an unknown option {key!r}{hint} "
-                                     f"(known options: {', '.join(sorted(self.defaults)) or 'none'})")
+        reject_unknown(options, f"workspace constraint {self.name!r}", self.defaults)
         self.options = {**self.defaults, **options}
         for key, value in self.options.items():
             setattr(self, key, value)
