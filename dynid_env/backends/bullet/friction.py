@@ -83,21 +83,27 @@ def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.
     def phi(x):
         return 0.5 * x @ (A @ x) - b @ x + ce @ _log_cosh(x / eps)
 
-    t = np.tanh(v / eps)
-    g = A @ v + cc * t - b
-    res = float(np.abs(g).max())
+    def residual(x):
+        """``tanh(x / eps)``, the gradient of phi at ``x`` and its largest entry."""
+        tx = np.tanh(x / eps)
+        gx = A @ x + cc * tx - b
+        return tx, gx, float(np.abs(gx).max())
+
+    def stopped_at_zero(trial, x):
+        """``trial`` with the Coulomb joints it throws across zero velocity from ``x`` stopped at 0."""
+        cross = coulomb & (trial * x < 0.0) & (np.abs(x) > eps)
+        if cross.any():
+            trial[cross] = 0.0
+        return trial
+
+    t, g, res = residual(v)
     for it in range(max_iter):
         step = np.linalg.solve(A + np.diag(cc / eps * (1.0 - t * t)), g)
         v_tol = eps_tol + 1e-13 * float(np.abs(v).max())
         if float(np.abs(step).max()) <= v_tol:
             return v - step
-        trial = v - step
-        cross = coulomb & (trial * v < 0.0) & (np.abs(v) > eps)
-        if cross.any():
-            trial[cross] = 0.0
-        t_trial = np.tanh(trial / eps)
-        g_trial = A @ trial + cc * t_trial - b
-        res_trial = float(np.abs(g_trial).max())
+        trial = stopped_at_zero(v - step, v)
+        t_trial, g_trial, res_trial = residual(trial)
         if res_trial >= res or 2 * it >= max_iter:
             decrease = float(g @ step)  # > 0: the Newton direction descends phi
             f0, alpha = phi(v), 1.0
@@ -105,13 +111,8 @@ def backward_euler_velocity(M, b, cv, cc, eps, v0, *, max_iter: int = 60) -> np.
                 alpha *= 0.5
                 if alpha < 1e-6:  # phi's rounding hides any decrease: v is the minimiser to precision
                     return v
-                trial = v - alpha * step
-                cross = coulomb & (trial * v < 0.0) & (np.abs(v) > eps)
-                if cross.any():
-                    trial[cross] = 0.0
-            t_trial = np.tanh(trial / eps)
-            g_trial = A @ trial + cc * t_trial - b
-            res_trial = float(np.abs(g_trial).max())
+                trial = stopped_at_zero(v - alpha * step, v)
+            t_trial, g_trial, res_trial = residual(trial)
         v, t, g, res = trial, t_trial, g_trial, res_trial
     raise BackendError(f"implicit friction update: Newton's method did not converge in {max_iter} iterations "
                        f"(expected a Newton step <= {v_tol:.3g} rad/s, got {float(np.abs(step).max()):.3g})")
