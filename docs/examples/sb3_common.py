@@ -7,6 +7,7 @@ these helpers on the examples' envs (tests/envs/test_rl_examples.py).
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import time
@@ -139,6 +140,21 @@ def plot_learning_curve(points, path, *, title: str, baselines: dict | None = No
         fig.savefig(fh, dpi=90, format="png")
     plt.close(fig)
     return path
+
+
+def parse_args(description: str, argv, *, timesteps: int, output: str):
+    """The examples' command line (``--timesteps --n-envs --seed --threads -o``), with the output
+    folder checked writable before any training: ``(args, out)``."""
+    from dynid_env.files import check_writable
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--timesteps", type=int, default=timesteps)
+    parser.add_argument("--n-envs", type=int, default=4)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("-o", "--output", default=output)
+    args = parser.parse_args(argv)
+    return args, check_writable(Path(args.output), what="--output", folder=True)
 
 
 def write_json(path, data) -> Path:

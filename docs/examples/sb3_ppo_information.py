@@ -23,7 +23,6 @@ reward options (limit penalty 1, termination penalty 1).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -77,16 +76,7 @@ def _scaled(policy, scale):
 
 
 def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=300_000)
-    parser.add_argument("--n-envs", type=int, default=4)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument("-o", "--output", default="runs/rl/ppo-information")
-    args = parser.parse_args(argv)
-    from dynid_env.files import check_writable
-
-    out = check_writable(Path(args.output), what="--output", folder=True)
+    args, out = common.parse_args(__doc__.splitlines()[0], argv, timesteps=300_000, output="runs/rl/ppo-information")
     clock = common.Clock()
     env = make_env()
     warnings = common.sb3_check_env(env)

@@ -20,7 +20,6 @@ costs ``tracking_weight x K = 500`` on termination, so surviving beats crashing 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -89,16 +88,7 @@ def evaluate(policy, env, episodes: int = 5) -> tuple[float, float]:
 
 
 def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=50_000)
-    parser.add_argument("--n-envs", type=int, default=4)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument("-o", "--output", default="runs/rl/ppo-tracking")
-    args = parser.parse_args(argv)
-    from dynid_env.files import check_writable
-
-    out = check_writable(Path(args.output), what="--output", folder=True)
+    args, out = common.parse_args(__doc__.splitlines()[0], argv, timesteps=50_000, output="runs/rl/ppo-tracking")
     clock = common.Clock()
     traj = reference()
     env = make_env(traj)

@@ -115,6 +115,18 @@ static int check_len(const char *name, const Py_buffer *buf, Py_ssize_t expected
     return 0;
 }
 
+/* n_dof >= 1, flags in 0..3 (bit 0 rotor inertia, bit 1 Coulomb offset) and the per-joint column count they imply */
+static int check_layout(const char *fn, int n, int npj, int flags)
+{
+    const int need = 12 + (flags & 1) + ((flags >> 1) & 1);
+    if (n < 1 || npj != need || flags < 0 || flags > 3) {
+        PyErr_Format(PyExc_ValueError, "%s: need n_dof >= 1, flags in 0..3 and n_per_joint == %d for flags %d; got %d, %d",
+                     fn, need, flags, n, npj);
+        return -1;
+    }
+    return 0;
+}
+
 /* Parse, check the buffer sizes (itemsize values per element: 1 real, 2 complex), run. */
 static PyObject *run(PyObject *args, const char *fmt, int itemsize)
 {
@@ -125,13 +137,8 @@ static PyObject *run(PyObject *args, const char *fmt, int itemsize)
         return NULL;
     PyObject *result = NULL;
     void *work = NULL;
-    const int need = 12 + (flags & 1) + ((flags >> 1) & 1);
-    if (n < 1 || npj != need || flags < 0 || flags > 3) {
-        PyErr_Format(PyExc_ValueError,
-                     "rnea_regressor: need n_dof >= 1, flags in 0..3 and n_per_joint == %d for flags %d; got %d, %d",
-                     need, flags, n, npj);
+    if (check_layout("rnea_regressor", n, npj, flags) < 0)
         goto done;
-    }
     const Py_ssize_t m = q.len / ((Py_ssize_t)sizeof(double) * itemsize * n);
     const Py_ssize_t N = (Py_ssize_t)n * npj;
     if (check_len("consts", &consts, (Py_ssize_t)NCONST * n) || check_len("gravity", &grav, 3)
@@ -186,13 +193,8 @@ static PyObject *rnea_state_gradient(PyObject *self, PyObject *args)
         return NULL;
     PyObject *result = NULL;
     double *work = NULL;
-    const int need = 12 + (flags & 1) + ((flags >> 1) & 1);
-    if (n < 1 || npj != need || flags < 0 || flags > 3) {
-        PyErr_Format(PyExc_ValueError,
-                     "rnea_state_gradient: need n_dof >= 1, flags in 0..3 and n_per_joint == %d for flags %d; got %d, %d",
-                     need, flags, n, npj);
+    if (check_layout("rnea_state_gradient", n, npj, flags) < 0)
         goto done;
-    }
     const Py_ssize_t m = q.len / ((Py_ssize_t)sizeof(double) * n);
     const Py_ssize_t N = (Py_ssize_t)n * npj;
     if (check_len("consts", &consts, (Py_ssize_t)NCONST * n) || check_len("gravity", &grav, 3)
