@@ -77,6 +77,17 @@ class Criterion:
         """``dF/dW`` (same shape as ``W``) or ``None`` when not available."""
         return None
 
+    def relaxation(self) -> "Criterion | None":
+        """An easier criterion for the first search stage of an excitation design, or None (default).
+
+        :func:`~dynid_env.design.optimizer.design_trajectory` (``relax="auto"``) screens its
+        random candidates with it, runs the first continuation stage on it and finishes with
+        this criterion; it must pose a problem of the same shape (the same number of auxiliary
+        variables and constraints).  :class:`~dynid_env.criteria.d_optimality.DOptimality`
+        returns a ridge-relaxed F2 (docs/design.md).
+        """
+        return None
+
     def formulation(self, *, Sigma=None) -> "Formulation":
         """The optimisation problem this criterion poses (default: minimise :meth:`evaluate`)."""
         return Formulation(self, Sigma=Sigma)

@@ -98,6 +98,10 @@ def register(sub) -> None:
     p.add_argument("--hops", type=int, default=0, metavar="N",
                    help="basin hops per start: perturb the start's optimum, re-polish, keep it if better "
                         "(docs/design.md; about +1.2 s CPU per hop on a 7-joint arm) [0]")
+    p.add_argument("--relax", choices=("auto", "none"), default="auto",
+                   help="search first with the criterion's relaxation (F2: a ridge-relaxed F2; screens 64 "
+                        "candidates and converges 2), then finish with the criterion; 'none': the criterion "
+                        "throughout (docs/design.md) [auto]")
     p.add_argument("--csv-rate", type=float, help="rate of the CSV samples for the controller, Hz [--rate]")
     p.add_argument("--random", type=float, metavar="FILL", default=None,
                    help="write a random, not optimised, trajectory whose largest signal reaches FILL (0-1] of "
@@ -327,7 +331,7 @@ def run(args: argparse.Namespace) -> int:
     result = design_trajectory(model, args.criterion, options=options, limits=limits, n_harmonics=args.harmonics,
                                period=args.period, rate=args.rate, Sigma=sigma, starts=args.starts,
                                seed=args.seed, maxiter=args.maxiter, q_home=home, torque_fraction=torque_fraction,
-                               workspace=workspace, hops=args.hops,
+                               workspace=workspace, hops=args.hops, relax=None if args.relax == "none" else "auto",
                                progress=progress, progress_interval=PROGRESS_INTERVAL)
     best = result.best
     meta = {"robot": robot_reference(robot), "tip_link": robot.tip_link, "model": type(model).__name__,

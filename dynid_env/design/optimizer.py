@@ -33,6 +33,11 @@ start screens 32 such candidates by merit, runs 20 SLSQP steps from the 4 best
 on the search grid and continues from the best of those.  Start ``i`` of seed
 ``s`` uses ``numpy.random.default_rng([s, i])``, so a start is reproducible on
 its own.
+
+A criterion with a relaxation (:meth:`Criterion.relaxation`; F2's is a ridge-relaxed
+F2) is searched with it first: the screening (64 candidates), the shortlist, and the
+first continuation stage of the 2 best shortlisted points, the better of which the
+criterion itself then finishes (``relax="auto"``; docs/design.md, "Reliability").
 """
 
 from __future__ import annotations
@@ -49,8 +54,9 @@ from dynid_env.design.hopping import hop, resolve_hops
 from dynid_env.design.limit_rows import PeakConstraints, SampleRows, TorquePeaks
 from dynid_env.design.problem import DesignProblem, joint_names
 from dynid_env.design.random_trajectory import random_excitation
+from dynid_env.design.relaxation import DEFAULT_SCREEN, RELAXED_FINALISTS, RELAXED_SCREEN, resolve_relaxation
 from dynid_env.design.results import (TABLE1_CRITERIA, infeasible_message, DesignProgress, DesignResult, DesignStart,
-                                      evaluate_all_criteria, resolve_criterion)
+                                      evaluate_all_criteria, finish_start, resolve_criterion, sigma_summary)
 from dynid_env.design.starts import (SCREEN_PENALTY, check_identifiable, feasible_scale, formulation, grid_view,
                                      screened_starts)
 from dynid_env.design.torque import DEFAULT_TORQUE_FRACTION, torque_limit
@@ -70,8 +76,8 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                       period: float = 20.0, rate: float = 100.0, Sigma=None, starts: int = 1, seed: int = 0,
                       q_home="mid", torque_fraction=DEFAULT_TORQUE_FRACTION, theta=None,
                       sign_eps=DEFAULT_SIGN_EPS, maxiter: int = 300, ftol: float = 1e-10,
-                      start_scale=(0.7, 1.0), search_stride: int = 4, screen: int = 32, shortlist: int = 4,
-                      shortlist_iterations: int = 20, finalists: int = 1, progress=None,
+                      start_scale=(0.7, 1.0), search_stride: int = 4, screen: int | None = None, shortlist: int = 4,
+                      shortlist_iterations: int = 20, finalists: int | None = None, relax="auto", progress=None,
                       progress_interval: float | None = None, limit_rows: str = "auto", floor=None, host=None,
                       initial=None, workspace=None, hops=0, **unknown) -> DesignResult:
     """Optimise an excitation trajectory for ``criterion`` under joint and torque limits.
@@ -114,14 +120,19 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         All continuation stages but the last use every ``search_stride``-th sample
         (rows weighted by its square root); the last stage uses the full grid.
     screen, shortlist, shortlist_iterations : int
-        Each start draws ``screen`` random feasible candidates, keeps the
-        ``shortlist`` best by merit (objective + 0.1 x constraint violations),
-        runs ``shortlist_iterations`` SLSQP steps from each on the search grid and
+        Each start draws ``screen`` random feasible candidates (default 32; 64 with a
+        relaxation), keeps the ``shortlist`` best by merit (objective + 0.1 x constraint
+        violations), runs ``shortlist_iterations`` SLSQP steps from each on the search grid and
         continues from the best.  ``screen=1`` gives a plain random start.
     finalists : int
         With ``finalists > 1`` that many shortlisted points are first converged on
-        the search grid and the best continues (slightly better optima of
-        multi-modal criteria for ~1.5x the time; default 1).
+        the search grid and the best continues (default 1; 2 with a relaxation).
+    relax : "auto" (default), None or a criterion (a registered name, class or instance)
+        The criterion screening, the shortlist and the first continuation stage search with
+        before the last stages finish with ``criterion``: "auto" takes the criterion's own
+        :meth:`~dynid_env.plugins.criterion.Criterion.relaxation` (F2: a ridge-relaxed F2, which
+        lifts the median kuka_iiwa optimum by about 7, docs/design.md; none for the other
+        built-ins), None searches with ``criterion`` throughout.  Not used from ``initial``.
     progress : callable(index, starts, report) or None
         Called with a :class:`DesignStart` after each start (the CLI draws its progress bar
         with it) and, if ``progress_interval`` is set, with a :class:`DesignProgress` at most
@@ -175,28 +186,37 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
     extra = [crit] if crit.name not in TABLE1_CRITERIA else []
     resolve_limit_rows(limit_rows, problem)
     hopping = resolve_hops(hops)
+    relaxed = resolve_relaxation(relax, crit, form, sigma_for, host=host)
+    search = relaxed if relaxed is not None else crit
+    if screen is None:
+        screen = RELAXED_SCREEN if relaxed is not None else DEFAULT_SCREEN
+    if finalists is None:
+        finalists = RELAXED_FINALISTS if relaxed is not None else 1
     check_identifiable(problem, np.random.default_rng([int(seed), 10_000]), start_scale)
     results = []
     for i in range(int(starts)):
         t0 = time.perf_counter()
         tick = _ticker(progress, progress_interval, i, int(starts), t0)
         rng = np.random.default_rng([int(seed), i])
-        nit_short = 0
+        nit_short, first = 0, None
         if i == 0 and initial is not None:
             z0 = problem.z_from_trajectory(initial)
         else:
-            cands = screened_starts(problem, crit, rng, start_scale, screen, sign_eps[0], search_stride,
+            cands = screened_starts(problem, search, rng, start_scale, screen, sign_eps[0], search_stride,
                                     keep=shortlist)
-            z0, nit_short = _shortlist(problem, crit, cands, eps=sign_eps[0], stride=search_stride,
-                                       iterations=shortlist_iterations, finalists=finalists, maxiter=maxiter,
-                                       ftol=ftol, tick=tick, limit_rows=limit_rows)
-        run = _optimize(problem, crit, z0, sign_eps=sign_eps, maxiter=maxiter, ftol=ftol,
-                        search_stride=search_stride, tick=tick, nit0=nit_short, limit_rows=limit_rows)
+            z0, nit_short, converged = _shortlist(problem, search, cands, eps=sign_eps[0], stride=search_stride,
+                                                  iterations=shortlist_iterations, finalists=finalists,
+                                                  maxiter=maxiter, ftol=ftol, tick=tick, limit_rows=limit_rows)
+            first = relaxed
+        # finalists have been through the first stage: the remaining ones finish them
+        run = _optimize(problem, crit, z0, sign_eps=(sign_eps[1:] or sign_eps) if converged else sign_eps,
+                        maxiter=maxiter, ftol=ftol, search_stride=search_stride, tick=tick, nit0=nit_short,
+                        limit_rows=limit_rows, first=None if converged else first)
         run["nit"] += nit_short
         if hopping["hops"]:
             run = hop(problem, crit, run, np.random.default_rng([int(seed), i, 1]), _optimize, sign_eps=sign_eps,
                       ftol=ftol, tick=tick, search_stride=search_stride, limit_rows=limit_rows, **hopping)
-        res = _finish(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
+        res = finish_start(problem, crit, form, run, index=i, seed=int(seed), host=host, extra=extra)
         res.wall_time = time.perf_counter() - t0
         results.append(res)
         if progress is not None:
@@ -209,11 +229,13 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
                 "period": problem.period, "rate": problem.rate, "n_samples": problem.n_samples,
                 "limits": problem.limits.to_dict(), "q_home": problem.q_home.tolist(),
                 "torque_fraction": None if problem.torque is None else problem.torque.fraction,
-                "seed": int(seed), "starts": int(starts), "hops": hopping,
+                "seed": int(seed), "starts": int(starts), "hops": hopping, "screen": int(screen),
+                "finalists": int(finalists),
+                "relaxation": None if relaxed is None else {"criterion": relaxed.name, "options": relaxed.options},
                 "sign_eps": list(sign_eps), "maxiter": maxiter, "ftol": ftol,
                 "limit_rows": resolve_limit_rows(limit_rows, problem),
                 "param_names": list(getattr(model, "param_names", [])),
-                "sigma": None if problem.Sigma is None else _sigma_summary(problem),
+                "sigma": None if problem.Sigma is None else sigma_summary(problem),
                 "workspace": [ws.constraint.describe() for ws in problem.workspace]}
     return DesignResult(criterion=crit, starts=results, settings=settings,
                         wall_time=time.perf_counter() - t_all, best_index=best.index)
@@ -258,14 +280,15 @@ def _ticker(progress, interval, index, starts, t0):
 
 def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterations: int, finalists: int = 1,
                maxiter: int = 300, ftol: float = 1e-10, tick=None, limit_rows: str = "auto"):
-    """Run ``iterations`` SLSQP steps from each candidate on the search grid and return the best end point.
+    """Run ``iterations`` SLSQP steps from each candidate on the search grid; return the best end point,
+    the iterations and whether it has been through the first continuation stage.
 
     Ranked by the formulation's merit at the end point (objective + 0.1 * violations).
     With ``finalists > 1`` the best few are then converged on the search grid
-    (first continuation stage) and the best of those is returned.
+    (the first continuation stage) and the best of those is returned.
     """
     if len(candidates) == 1:
-        return candidates[0], 0
+        return candidates[0], 0, False
     grid = grid_view(problem, stride)
     form = formulation(crit, grid)
 
@@ -286,7 +309,7 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
         scored.append((merit(run["v"]), k, run["v"][:problem.n_z]))
     scored.sort(key=lambda m: (m[0], m[1]))
     if finalists <= 1:
-        return scored[0][2], nit
+        return scored[0][2], nit, False
     final = []
     for m, k, z0 in scored[:finalists]:
         run = _optimize(problem, crit, z0, sign_eps=(eps, eps), maxiter=maxiter, ftol=ftol,
@@ -294,25 +317,32 @@ def _shortlist(problem: DesignProblem, crit, candidates, *, eps, stride, iterati
         nit += run["nit"]
         final.append((merit(run["v"]), k, run["v"][:problem.n_z]))
     final.sort(key=lambda m: (m[0], m[1]))
-    return final[0][2], nit
+    return final[0][2], nit, True
 
 
 def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, search_stride: int = 1,
               max_rounds: int = 8, final_full_grid: bool = True, tick=None, nit0: int = 0, torque: bool = True,
-              limit_rows: str = "auto"):
+              limit_rows: str = "auto", first=None):
     """Continuation over ``sign_eps`` (all but the last stage on a ``search_stride`` grid view), each
     stage SLSQP under the limit constraints: one run with peak constraints, an active-set loop of
-    runs with sample rows (see the module docstring and :mod:`dynid_env.design.limit_rows`)."""
+    runs with sample rows (see the module docstring and :mod:`dynid_env.design.limit_rows`).
+    ``first``: the criterion of the first stage (a relaxation of ``crit``, see
+    :func:`~dynid_env.design.relaxation.resolve_relaxation`); with a single ``sign_eps`` it gets a search-grid stage of its own."""
     stages = [(eps, search_stride) for eps in sign_eps[:-1]] + [(sign_eps[-1], 1 if final_full_grid else search_stride)]
     if not final_full_grid:
         stages = stages[:1]
+    elif first is not None and len(stages) == 1:
+        stages = [(sign_eps[0], search_stride)] + stages
     grid0 = grid_view(problem, stages[0][1])
-    form = formulation(crit, grid0)
+    form = formulation(first if first is not None else crit, grid0)
     n_aux = int(form.n_aux)
     W0 = grid0.observation_matrix(z0, sign_eps=stages[0][0])
     aux0 = np.asarray(form.initial_aux(W0), dtype=float).reshape(n_aux)
     v = np.concatenate([z0, aux0])
     n_con = int(np.size(form.constraints(W0, aux0)))
+    if first is not None and int(np.size(formulation(crit, grid0).constraints(W0, aux0))) != n_con:
+        raise InputError(f"the relaxation {first.name!r} of criterion {crit.name!r} has {n_con} constraints, the "
+                         f"criterion a different number; a relaxation must pose a problem of the same shape")
     ev = Evaluator(problem, form, n_aux, needs_D=n_con > 0)
     samples = resolve_limit_rows(limit_rows, problem) == "samples"
     if samples:
@@ -334,7 +364,7 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
         if samples and n_stage:
             rows.prune(v[:problem.n_z])
         grid = grid_view(problem, stride)
-        form = formulation(crit, grid)
+        form = formulation(first if (first is not None and n_stage == 0) else crit, grid)
         ev.set_grid(grid, form, eps)
         if trows is not None:
             trows.eps = eps
@@ -440,54 +470,3 @@ def _repair_limits(problem: DesignProblem, v, n_aux: int, form, ev, *, certified
         v[:problem.n_z] = z * s * (1.0 - 1e-12)
         if n_aux:
             v[problem.n_z:] = form.initial_aux(ev._at(v))
-
-
-def _finish(problem: DesignProblem, crit, form, run, *, index, seed, host, extra) -> DesignStart:
-    z = run["v"][:problem.n_z]
-    aux = run["v"][problem.n_z:]
-    W = problem.observation_matrix(z, sign_eps=0.0)
-    sigma = problem.Sigma if crit.needs_sigma else None
-    value = crit.evaluate(W, Sigma=sigma)
-    values = evaluate_all_criteria(W, problem.Sigma, host=host, extra=extra)
-    cons = form.report(W, aux)
-    traj = problem.trajectory(z)
-    grid = traj.check_limits(problem.limits, problem.t)
-    fine = traj.check_limits(problem.limits, problem.t_fine)
-    tol = float(getattr(crit, "tol", 1e-6))
-    feasible = (grid.max_violation <= 1e-6 and math.isfinite(values["cond"])
-                and all(c >= -tol for c in cons.values()))
-    # a criterion that returned NaN anywhere on the way, or at the end, fails the start: its
-    # optimiser was steered by (or stopped on) a number that means nothing
-    failure = run.get("nonfinite")
-    if failure is None and value != value:
-        failure = "the criterion's value at the final trajectory is NaN"
-    status = run["status"] if failure is None else f"failed: {failure} (SLSQP: {run['status']})"
-    feasible = feasible and failure is None
-    torque = None
-    if problem.torque is not None:
-        tl = problem.torque
-        tau = np.abs(tl.torque(*problem.states(z, fine=True), sign_eps=0.0)).max(axis=0)
-        effort = problem.limits.effort
-        torque = {"fraction": tl.fraction, "peak": tau.tolist(),
-                  "relative": [float(t / e) if math.isfinite(e) else None for t, e in zip(tau, effort)]}
-        feasible = feasible and bool(np.all(tau[tl.joints] <= tl.bound[tl.joints] * (1 + 1e-6)))
-    from dynid_env.design.workspace import workspace_report
-
-    workspace, clear = workspace_report(problem, z)
-    feasible = feasible and clear
-    return DesignStart(index=index, seed=seed, trajectory=traj, z=z, value=value, criteria=values,
-                       constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
-                       boundary_residual=traj.boundary_residual(q_home=problem.q_home), feasible=bool(feasible),
-                       iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
-                       status=status, success=run["success"] and failure is None, active_rows=run["active_rows"],
-                       torque=torque, workspace=workspace)
-def _sigma_summary(problem: DesignProblem):
-    S = problem.Sigma
-    if S.ndim == 1:
-        per_joint = S[:problem.n_dof]
-        if np.allclose(np.tile(per_joint, problem.n_samples), S):
-            return {"per_joint_variance": per_joint.tolist()}
-        return {"per_row_variance": "custom"}
-    return {"matrix": "custom"}
-
-

@@ -225,3 +225,59 @@ def infeasible_message(crit, form, results) -> str:
                 "the parameters, or the model has unidentifiable (non-base) parameters; use base parameters")
     viol = max(r.grid["max_violation"] for r in results)
     return f"no start met the joint limits on the grid (largest violation {viol:.3g}); widen the limits"
+
+
+def finish_start(problem, crit, form, run, *, index, seed, host, extra) -> DesignStart:
+    """The :class:`DesignStart` of a start's run (a dict of the optimizer's): every value of the exact
+    model, the limit margins, torque peaks, workspace clearances and the verdict."""
+    z = run["v"][:problem.n_z]
+    aux = run["v"][problem.n_z:]
+    W = problem.observation_matrix(z, sign_eps=0.0)
+    sigma = problem.Sigma if crit.needs_sigma else None
+    value = crit.evaluate(W, Sigma=sigma)
+    values = evaluate_all_criteria(W, problem.Sigma, host=host, extra=extra)
+    cons = form.report(W, aux)
+    traj = problem.trajectory(z)
+    grid = traj.check_limits(problem.limits, problem.t)
+    fine = traj.check_limits(problem.limits, problem.t_fine)
+    tol = float(getattr(crit, "tol", 1e-6))
+    feasible = (grid.max_violation <= 1e-6 and math.isfinite(values["cond"])
+                and all(c >= -tol for c in cons.values()))
+    # a criterion that returned NaN anywhere on the way, or at the end, fails the start: its
+    # optimiser was steered by (or stopped on) a number that means nothing
+    failure = run.get("nonfinite")
+    if failure is None and value != value:
+        failure = "the criterion's value at the final trajectory is NaN"
+    status = run["status"] if failure is None else f"failed: {failure} (SLSQP: {run['status']})"
+    feasible = feasible and failure is None
+    torque = None
+    if problem.torque is not None:
+        tl = problem.torque
+        tau = np.abs(tl.torque(*problem.states(z, fine=True), sign_eps=0.0)).max(axis=0)
+        effort = problem.limits.effort
+        torque = {"fraction": tl.fraction, "peak": tau.tolist(),
+                  "relative": [float(t / e) if math.isfinite(e) else None for t, e in zip(tau, effort)]}
+        feasible = feasible and bool(np.all(tau[tl.joints] <= tl.bound[tl.joints] * (1 + 1e-6)))
+    from dynid_env.design.workspace import workspace_report
+
+    workspace, clear = workspace_report(problem, z)
+    feasible = feasible and clear
+    return DesignStart(index=index, seed=seed, trajectory=traj, z=z, value=value, criteria=values,
+                       constraints=cons, grid=grid.to_dict(), fine=fine.to_dict(),
+                       boundary_residual=traj.boundary_residual(q_home=problem.q_home), feasible=bool(feasible),
+                       iterations=run["nit"], evaluations=run["nfev"], wall_time=0.0,
+                       status=status, success=run["success"] and failure is None, active_rows=run["active_rows"],
+                       torque=torque, workspace=workspace)
+
+
+def sigma_summary(problem):
+    """What ``settings`` records of the problem's noise variances."""
+    S = problem.Sigma
+    if S.ndim == 1:
+        per_joint = S[:problem.n_dof]
+        if np.allclose(np.tile(per_joint, problem.n_samples), S):
+            return {"per_joint_variance": per_joint.tolist()}
+        return {"per_row_variance": "custom"}
+    return {"matrix": "custom"}
+
+
