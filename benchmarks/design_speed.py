@@ -8,7 +8,8 @@
   (start i uses default_rng([0, i])), with torques within 0.8 of the effort limits and without
   torque limits: median wall and CPU time per start, median iterations, median and best F2.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all] [--hops 1]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/design_speed.py [--starts 8] [--all] [--hops 1] [--seeds 6]
+        [--relax none]
 
 ``--hops n`` runs the kuka_iiwa starts with ``n`` basin hops each (``design_trajectory(hops=n)``;
 default 0, as ``dynid design``).  ``--all`` adds planar2 F4 and F1 starts over seeds 0..starts-1
@@ -63,7 +64,8 @@ def run_starts(model, criterion, starts, **kwargs):
         if report.__class__.__name__ == "DesignStart":
             cpu.append(time.process_time())
 
-    res = design_trajectory(model, criterion, starts=starts, seed=0, progress=progress, **kwargs)
+    kwargs.setdefault("seed", 0)
+    res = design_trajectory(model, criterion, starts=starts, progress=progress, **kwargs)
     return {"wall": np.array([s.wall_time for s in res.starts]), "cpu": np.diff(cpu),
             "iterations": np.array([s.iterations for s in res.starts]), "dopt": res.values("dopt"),
             "cond": np.array([s.criteria["cond"] for s in res.starts]),
@@ -98,6 +100,12 @@ def main(argv=None) -> int:
     ap.add_argument("--starts", type=int, default=8, help="seeded starts timed per setting [8]")
     ap.add_argument("--all", action="store_true", help="also F1 starts and criterion evaluation rates")
     ap.add_argument("--hops", type=int, default=0, help="basin hops per kuka_iiwa start [0]")
+    ap.add_argument("--seeds", type=int, default=0, metavar="K",
+                    help="also the kuka_iiwa starts of seeds 1..K-1 (torques <= 0.8 effort): per-seed medians, "
+                         "the median of all and how many starts reach -538.1 (the best of 8 before issue 17 "
+                         "section 5) [0: seed 0 only]")
+    ap.add_argument("--relax", choices=("auto", "none"), default="auto",
+                    help="design_trajectory(relax=...) for the kuka_iiwa starts [auto]")
     args = ap.parse_args(argv)
     model = Planar2PaperModel()
     limits = TrajectoryLimits.symmetric(2, 3.14, 5.2, 4.5)
@@ -115,6 +123,7 @@ def main(argv=None) -> int:
             print(f"{label:34s} median wall {t['wall']:.2f} s  cpu {t['cpu']:.2f} s  iterations "
                   f"{t['iterations']:.0f}  median cond {t['cond']:.4f}  median F2 {t['dopt']:.4f}  "
                   f"worst F2 {t['max_dopt']:.4f}")
+    relax = None if args.relax == "none" else "auto"
     from dynid_env.model.base_parameters import compute_base_parameters
     from dynid_env.model.robots import load_robot
 
@@ -125,12 +134,25 @@ def main(argv=None) -> int:
                                                                        lim.replaced(effort=np.inf))):
         # the starts of one run (start i uses default_rng([0, i])), as `dynid design --starts 8` runs them
         r = run_starts(base, "dopt", args.starts, limits=lims, n_harmonics=5, period=10.0, rate=20.0,
-                       hops=args.hops)
+                       hops=args.hops, relax=relax)
         label += f", {args.hops} hop{'s' if args.hops != 1 else ''}" if args.hops else ""
         print(f"{label:34s} median wall {np.median(r['wall']):.2f} s  cpu {np.median(r['cpu']):.2f} s "
               f"(mean {r['cpu'].mean():.2f}, max {r['cpu'].max():.2f})  iterations {np.median(r['iterations']):.0f}  median F2 "
               f"{np.median(r['dopt']):.2f}  best F2 {r['dopt'].min():.2f}  all feasible {r['feasible']}")
         print(f"{'':34s} F2 per start {np.round(r['dopt'], 2).tolist()}")
+    if args.seeds > 1:
+        pooled, medians = [], []
+        for seed in range(args.seeds):
+            r = run_starts(base, "dopt", args.starts, limits=lim, n_harmonics=5, period=10.0, rate=20.0,
+                           hops=args.hops, relax=relax, seed=seed)
+            pooled += list(r["dopt"])
+            medians.append(float(np.median(r["dopt"])))
+            print(f"{'kuka_iiwa F2, seed ' + str(seed):34s} median F2 {medians[-1]:.2f}  cpu {np.median(r['cpu']):.2f} s "
+                  f"(max {r['cpu'].max():.2f})  F2 per start {np.round(r['dopt'], 2).tolist()}", flush=True)
+        pooled = np.array(pooled)
+        print(f"{'kuka_iiwa F2, all seeds':34s} median F2 {np.median(pooled):.2f} of {pooled.size} starts; "
+              f"{int(np.sum(pooled <= -538.1))} at or below -538.1; seeds with a median at or below it: "
+              f"{sum(m <= -538.1 for m in medians)} of {len(medians)}")
     if args.all:
         print("criterion evaluations per second on W (4000 x 9):")
         for name, rate in evaluations_per_second(model, limits).items():

@@ -13,7 +13,7 @@ from dynid_env.criteria._linalg import RANK_TOL, as_w, info_matrix, neg_logdet_a
 __all__ = ["DOptimality", "RidgeDOptimality", "RELAXATION_RIDGE"]
 
 #: the ridge of the relaxed D-optimality the excitation design searches with first (docs/design.md)
-RELAXATION_RIDGE = 0.3
+RELAXATION_RIDGE = 3.0
 
 
 class DOptimality(Criterion):
@@ -55,8 +55,8 @@ class RidgeDOptimality(Criterion):
     ``ridge = 0`` it is F2, for a large ridge it tends to :math:`-\sum_g \log A_{gg}` (excite
     every column, whatever their correlation).  In between it weighs the poorly excited
     directions less than F2 does, which smooths F2's landscape: the excitation design searches
-    with it first and finishes with F2 (kuka_iiwa: the median of 48 starts from -531 to -538,
-    docs/design.md).  Not registered as a criterion of its own: it is finite where F2 is +inf (a
+    with it first and finishes with F2 (kuka_iiwa, 48 starts: the median from -531 to -539 and
+    27 of 48 starts in the best basin against none, docs/design.md).  Not registered as a criterion of its own: it is finite where F2 is +inf (a
     duplicated column scores as strongly correlated, not as infinitely bad), which is what lets a
     search cross such points, and what makes it unfit to rank designs by.  A zero column gives +inf.
     Gradient: :math:`-2\,\Sigma^{-1}W\,\big(B^{-1} + \lambda\,\mathrm{Diag}(B^{-1})\big)` with

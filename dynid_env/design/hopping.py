@@ -17,9 +17,10 @@ criterion value (eps = 0) is lower, so a hop never makes a start worse.  A fixed
 not a clock: a seed's result is reproducible.  Hops draw from their own generator
 (``default_rng([seed, start, 1])``), so the screening of a start is the same with and without.
 
-Measured on kuka_iiwa (docs/design.md, "Reliability"): one hop of scale 0.25 lifts the median of 8
-starts from -532.8 to -534.7 for about 1.2 s more CPU per start; it does not bring the median to
-the best (-538.8), so the default is no hops.
+Measured on kuka_iiwa before the ridge relaxation (docs/design.md, "Reliability"): one hop of scale
+0.25 lifted the median of 8 starts from -532.8 to -534.7 for about 1.2 s more CPU per start; it did
+not bring the median to the best (-538.8), so the default is no hops.  The relaxation did
+(``relax="auto"``, median -539.1).
 """
 
 from __future__ import annotations

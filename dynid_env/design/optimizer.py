@@ -131,7 +131,7 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         The criterion screening, the shortlist and the first continuation stage search with
         before the last stages finish with ``criterion``: "auto" takes the criterion's own
         :meth:`~dynid_env.plugins.criterion.Criterion.relaxation` (F2: a ridge-relaxed F2, which
-        lifts the median kuka_iiwa optimum by about 7, docs/design.md; none for the other
+        lifts the median kuka_iiwa optimum by about 8, docs/design.md; none for the other
         built-ins), None searches with ``criterion`` throughout.  Not used from ``initial``.
     progress : callable(index, starts, report) or None
         Called with a :class:`DesignStart` after each start (the CLI draws its progress bar
@@ -373,6 +373,13 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             v[problem.n_z:] = form.initial_aux(ev._at(v))
         # torque rows on demand: only once the torques come within reach of their bound
         use_t = trows is not None and trows.max_violation(v[:problem.n_z], sign_eps=eps) > TORQUE_ON_DEMAND - 1.0
+        # without criterion constraints a stage never ends worse than it began: SLSQP returns its last
+        # iterate, which after a failed line search (and the repair that scales it back into the
+        # limits) can be far worse than its start (a relaxed stage's end point, F2 -352 -> -152)
+        keep = None
+        if n_con == 0 and rows.max_violation(v[:problem.n_z]) <= 1e-9 and (
+                trows is None or trows.max_violation(v[:problem.n_z], sign_eps=eps) <= 1e-9):
+            keep = (v.copy(), ev.objective(v))  # a feasible start (not, e.g., a user's trajectory beyond the limits)
         rounds = max_rounds
         while rounds > 0:
             rounds -= 1
@@ -431,6 +438,10 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
             rows.add_near(v[:problem.n_z], 0.02)
         if samples:
             rows.add_near(v[:problem.n_z], 0.05)
+        if keep is not None and ev.objective(v) > keep[1]:
+            _log.debug("stage %d ended worse than it began (%.6g > %.6g): its start kept", n_stage,
+                       ev.objective(v), keep[1])
+            v = keep[0]
     # within the limits at every instant, not only on the fine grid (a margin of 1e-7 to 1e-5)
     _repair_limits(problem, v, n_aux, form, ev, certified=True)
     return {"v": v, "nit": nit, "nfev": ev.n_eval, "status": status, "success": success, "nonfinite": ev.nonfinite,

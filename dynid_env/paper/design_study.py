@@ -91,7 +91,9 @@ def run_design_study(out_dir, *, starts: int = 8, seed: int = 0, quick: bool = F
     limits = TrajectoryLimits.symmetric(2, setup["position"], setup["velocity"], setup["acceleration"])
     sigma2 = np.asarray(setup["sigma2"]) * (setup["rate"] / PAPER_SETUP["rate"])
     common = {"limits": limits, "n_harmonics": setup["n_harmonics"], "period": setup["period"],
-              "rate": setup["rate"], "Sigma": sigma2, "starts": int(starts), "seed": int(seed)}
+              "rate": setup["rate"], "Sigma": sigma2, "starts": int(starts), "seed": int(seed),
+              # the paper optimises each criterion itself; the toolkit's F2 relaxation stays out of its study
+              "relax": None}
 
     def run(label, criterion, options=None):
         def report(i, n, res):

@@ -281,7 +281,7 @@ def run_identification_study(out_dir, *, quick: bool = False, seed: int = 0, sou
             if label == "F3 own optima":
                 opts = {"goal_cond": designs["F1"]["cond"], "goal_dopt": designs["F2"]["dopt"]}
             d = design_trajectory(pm, crit, options=opts, Sigma=sigma2, starts=starts, seed=seed, initial=initial,
-                                  maxiter=100 if quick and label in ("F1", "F2") else 300)
+                                  maxiter=100 if quick and label in ("F1", "F2") else 300, relax=None)
             trajs[label] = d.trajectory
             designs[label] = {k: float(v) for k, v in d.criteria.items()}
         trajs[label].save_json(out / f"trajectory_{label.replace(' ', '_')}.json")

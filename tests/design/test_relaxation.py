@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dynid_env.criteria.d_optimality import DOptimality, RidgeDOptimality
-from dynid_env.design.optimizer import build_problem, design_trajectory
+from dynid_env.design.optimizer import build_problem, design_trajectory, resolve_criterion
 from dynid_env.errors import InputError, UnknownPluginError
 from dynid_env.model.planar2_paper import Planar2PaperModel
 from dynid_env.trajectory.fourier import TrajectoryLimits
@@ -31,7 +31,7 @@ def model():
 def test_d_optimal_designs_search_with_the_ridge_first_and_report_f2(model):
     res = design_trajectory(model, "dopt", **SMALL)
     s = res.settings
-    assert s["relaxation"] == {"criterion": "dopt_ridge", "options": {"ridge": 0.3}}
+    assert s["relaxation"] == {"criterion": "dopt_ridge", "options": {"ridge": 3.0}}
     assert (s["screen"], s["finalists"]) == (64, 2)
     best = res.best
     assert best.feasible
@@ -104,3 +104,33 @@ def test_dynid_design_relax_option_is_recorded(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([*args, "--relax", "ridge", "-o", str(tmp_path / "x")])
     assert "--relax" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("limit_rows", ["peaks", "samples"])
+def test_a_stage_never_ends_worse_than_it_began(model, monkeypatch, limit_rows):
+    """SLSQP returns its last iterate; after a failed line search that can be far worse than its start."""
+    from scipy.optimize import OptimizeResult
+
+    from dynid_env.design import optimizer
+    from dynid_env.design.starts import random_start
+
+    prob = build_problem(model, LIM, n_harmonics=4, period=20.0, rate=10.0, Sigma=SMALL["Sigma"])
+    z0 = random_start(prob, np.random.default_rng(0), (0.9, 1.0))
+    f0 = DOptimality().evaluate(prob.observation_matrix(z0), Sigma=prob.Sigma)
+
+    def failing(fun, x0, **kwargs):  # a feasible but much worse point, as after a failed line search
+        x = np.asarray(x0, dtype=float) * 0.05
+        return OptimizeResult(x=x, fun=fun(x), nit=3, success=False, status=8,
+                              message="Positive directional derivative for linesearch")
+
+    monkeypatch.setattr(optimizer, "minimize", failing)
+    run = optimizer._optimize(prob, DOptimality(), z0, sign_eps=(0.01, 0.003), maxiter=50, ftol=1e-10,
+                              search_stride=2, limit_rows=limit_rows)
+    z = run["v"][:prob.n_z]
+    f = DOptimality().evaluate(prob.observation_matrix(z), Sigma=prob.Sigma)
+    assert f == pytest.approx(f0, abs=1e-3)  # the start kept (up to the certified scale)
+    np.testing.assert_allclose(z, z0, rtol=1e-4)
+    # with criterion constraints the start may break them, so the end point stands
+    run = optimizer._optimize(prob, resolve_criterion("cond_dopt", {"omega2": -20.0}), z0, sign_eps=(0.01,),
+                              maxiter=50, ftol=1e-10, limit_rows=limit_rows)
+    assert np.abs(run["v"][:prob.n_z]).max() < 0.1 * np.abs(z0).max()
