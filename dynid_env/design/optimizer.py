@@ -54,7 +54,8 @@ from dynid_env.design.hopping import hop, resolve_hops
 from dynid_env.design.limit_rows import PeakConstraints, SampleRows, TorquePeaks
 from dynid_env.design.problem import DesignProblem, joint_names
 from dynid_env.design.random_trajectory import random_excitation
-from dynid_env.design.relaxation import DEFAULT_SCREEN, RELAXED_FINALISTS, RELAXED_SCREEN, resolve_relaxation
+from dynid_env.design.relaxation import (DEFAULT_SCREEN, RELAXED_FINALISTS, RELAXED_SCREEN, relaxed_phase,
+                                          resolve_relaxation)
 from dynid_env.design.results import (TABLE1_CRITERIA, infeasible_message, DesignProgress, DesignResult, DesignStart,
                                       evaluate_all_criteria, finish_start, resolve_criterion, sigma_summary)
 from dynid_env.design.starts import (SCREEN_PENALTY, check_identifiable, feasible_scale, formulation, grid_view,
@@ -204,9 +205,13 @@ def design_trajectory(model, criterion="cond", *, options: dict | None = None, l
         else:
             cands = screened_starts(problem, search, rng, start_scale, screen, sign_eps[0], search_stride,
                                     keep=shortlist)
+            stick = tick
+            if tick is not None and relaxed is not None:
+                def stick(stage, eps, iteration, value_fn, phase="search"):
+                    tick(stage, eps, iteration, value_fn, phase=relaxed_phase(relaxed))
             z0, nit_short, converged = _shortlist(problem, search, cands, eps=sign_eps[0], stride=search_stride,
                                                   iterations=shortlist_iterations, finalists=finalists,
-                                                  maxiter=maxiter, ftol=ftol, tick=tick, limit_rows=limit_rows)
+                                                  maxiter=maxiter, ftol=ftol, tick=stick, limit_rows=limit_rows)
             first = relaxed
         # finalists have been through the first stage: the remaining ones finish them
         run = _optimize(problem, crit, z0, sign_eps=(sign_eps[1:] or sign_eps) if converged else sign_eps,
@@ -399,7 +404,10 @@ def _optimize(problem: DesignProblem, crit, z0, *, sign_eps, maxiter, ftol, sear
 
                 def callback(xk, stage=n_stage, eps=eps, count=count):
                     count[0] += 1
-                    tick(stage, eps, count[0], lambda: ev.objective(xk))
+                    if first is not None and stage == 0:
+                        tick(stage, eps, count[0], lambda: ev.objective(xk), phase=relaxed_phase(first))
+                    else:
+                        tick(stage, eps, count[0], lambda: ev.objective(xk))
             res = minimize(ev.objective, v, jac=ev.objective_grad, method="SLSQP",
                            bounds=bounds if (n_aux or not samples) else None, constraints=cons, callback=callback,
                            options={"maxiter": maxiter, "ftol": ftol})

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dynid_env.design.results import resolve_criterion
 from dynid_env.errors import InputError
 
-__all__ = ["resolve_relaxation", "DEFAULT_SCREEN", "RELAXED_SCREEN", "RELAXED_FINALISTS"]
+__all__ = ["resolve_relaxation", "relaxed_phase", "DEFAULT_SCREEN", "RELAXED_SCREEN", "RELAXED_FINALISTS"]
 
 #: random candidates each start screens, without and with a relaxation (see design_trajectory)
 DEFAULT_SCREEN, RELAXED_SCREEN = 32, 64
@@ -40,3 +40,9 @@ def resolve_relaxation(relax, crit, form, Sigma, *, host=None):
         raise InputError(f"the relaxation {relaxed.name!r} of criterion {crit.name!r} has {rform.n_aux} auxiliary "
                          f"variables, the criterion {form.n_aux}; a relaxation must pose a problem of the same shape")
     return relaxed
+
+
+def relaxed_phase(relaxed) -> str:
+    """The ``phase`` of a :class:`~dynid_env.design.results.DesignProgress` while the search runs on the
+    relaxation (its objective is the relaxation's value, not the criterion's)."""
+    return f"relaxed ({relaxed.name})"

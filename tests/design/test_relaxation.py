@@ -134,3 +134,22 @@ def test_a_stage_never_ends_worse_than_it_began(model, monkeypatch, limit_rows):
     run = optimizer._optimize(prob, resolve_criterion("cond_dopt", {"omega2": -20.0}), z0, sign_eps=(0.01,),
                               maxiter=50, ftol=1e-10, limit_rows=limit_rows)
     assert np.abs(run["v"][:prob.n_z]).max() < 0.1 * np.abs(z0).max()
+
+
+def test_progress_says_when_the_objective_is_the_relaxations(model):
+    from dynid_env.design.results import DesignProgress
+
+    seen = []
+
+    def progress(i, n, report):
+        if isinstance(report, DesignProgress):
+            seen.append((report.phase, report.value))
+
+    design_trajectory(model, "dopt", progress=progress, progress_interval=1e-9, **SMALL)
+    phases = [p for p, _ in seen]
+    assert "relaxed (dopt_ridge)" in phases and "search" in phases
+    # the relaxed phase comes first, then F2 finishes: its values are F2's (higher than the relaxation's)
+    assert phases.index("search") > phases.index("relaxed (dopt_ridge)")
+    last_relaxed = max(i for i, p in enumerate(phases) if p != "search")
+    assert all(p == "search" for p in phases[last_relaxed + 1:])
+    assert seen[-1][1] > min(v for p, v in seen if p != "search")
