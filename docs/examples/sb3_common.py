@@ -165,6 +165,14 @@ def write_json(path, data) -> Path:
     return path
 
 
+def write_outputs(out: Path, results: dict, trained: dict, points, *, title: str, baselines: dict) -> None:
+    """``out/learning_curve.png`` (the curve with the baselines' returns) and ``out/results.json``."""
+    plot_learning_curve(points, out / "learning_curve.png", title=title, baselines=baselines)
+    write_json(out / "results.json", results)
+    print(f"wall {results['total']['wall_s']:.0f} s (training {trained['wall_s']:.0f} s); "
+          f"wrote {out}/learning_curve.png, results.json")
+
+
 def versions() -> dict:
     out = {"python": platform.python_version()}
     for name in ("numpy", "gymnasium", "torch", "stable_baselines3"):

@@ -115,17 +115,14 @@ def main(argv=None) -> dict:
               f"{s['terminated']} of {len(s['episodes'])} terminated")
     print(f"PPO at the uniform random policy's episode lengths: log det F {np.mean(at_random):7.1f} "
           f"(random {policies['uniform_random']['mean_logdet_F']:.1f})")
-    common.plot_learning_curve(curve.points, out / "learning_curve.png",
-                               title=f"PPO on TorqueArm-v0 information (planar2, {results['timesteps']} steps, "
-                                     f"seed {args.seed})",
-                               baselines={"PPO deterministic (eval)": policies["ppo_deterministic"]["mean_return"],
-                                          "zero policy": policies["zero"]["mean_return"],
-                                          "uniform random": policies["uniform_random"]["mean_return"],
-                                          f"uniform random x{SAFE_RANDOM_SCALE:g}":
-                                              policies[f"uniform_random_x{SAFE_RANDOM_SCALE:g}"]["mean_return"]})
-    common.write_json(out / "results.json", results)
-    print(f"wall {results['total']['wall_s']:.0f} s (training {trained['wall_s']:.0f} s); "
-          f"wrote {out}/learning_curve.png, results.json")
+    common.write_outputs(out, results, trained, curve.points,
+                         title=f"PPO on TorqueArm-v0 information (planar2, {results['timesteps']} steps, "
+                               f"seed {args.seed})",
+                         baselines={"PPO deterministic (eval)": policies["ppo_deterministic"]["mean_return"],
+                                    "zero policy": policies["zero"]["mean_return"],
+                                    "uniform random": policies["uniform_random"]["mean_return"],
+                                    f"uniform random x{SAFE_RANDOM_SCALE:g}":
+                                        policies[f"uniform_random_x{SAFE_RANDOM_SCALE:g}"]["mean_return"]})
     return results
 
 

@@ -122,16 +122,13 @@ def main(argv=None) -> dict:
               f"mean length {s['mean_length']:6.1f} of {K} steps, "
               f"{s['terminated']} of {len(s['episodes'])} terminated")
     p = results["policies"]
-    common.plot_learning_curve(curve.points, out / "learning_curve.png",
-                               title=f"PPO on TorqueArm-v0 tracking (planar2, {results['timesteps']} steps, "
-                                     f"seed {args.seed})",
-                               baselines={"PPO deterministic (eval)": p["ppo_deterministic"]["mean_return"],
-                                          "zero torque": p["zero_torque"]["mean_return"],
-                                          "computed torque, nominal model":
-                                              p["computed_torque_nominal"]["mean_return"]})
-    common.write_json(out / "results.json", results)
-    print(f"wall {results['total']['wall_s']:.0f} s (training {trained['wall_s']:.0f} s); "
-          f"wrote {out}/learning_curve.png, results.json")
+    common.write_outputs(out, results, trained, curve.points,
+                         title=f"PPO on TorqueArm-v0 tracking (planar2, {results['timesteps']} steps, "
+                               f"seed {args.seed})",
+                         baselines={"PPO deterministic (eval)": p["ppo_deterministic"]["mean_return"],
+                                    "zero torque": p["zero_torque"]["mean_return"],
+                                    "computed torque, nominal model":
+                                        p["computed_torque_nominal"]["mean_return"]})
     return results
 
 
