@@ -36,7 +36,7 @@ def resolve_relaxation(relax, crit, form, Sigma, *, host=None):
     else:
         relaxed = resolve_criterion(relax, None, host=host)
     rform = relaxed.formulation(Sigma=Sigma if relaxed.needs_sigma else None)
-    if int(rform.n_aux) != int(form.n_aux) or len(list(rform.aux_bounds())) != len(list(form.aux_bounds())):
+    if int(rform.n_aux) != int(form.n_aux):
         raise InputError(f"the relaxation {relaxed.name!r} of criterion {crit.name!r} has {rform.n_aux} auxiliary "
                          f"variables, the criterion {form.n_aux}; a relaxation must pose a problem of the same shape")
     return relaxed

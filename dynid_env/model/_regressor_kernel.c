@@ -128,6 +128,13 @@ static int check_layout(const char *fn, int n, int npj, int flags)
 }
 
 /* Parse, check the buffer sizes (itemsize values per element: 1 real, 2 complex), run. */
+/* Release the buffers of a NULL-terminated list (every argument PyArg_ParseTuple filled). */
+static void release_buffers(Py_buffer **bufs)
+{
+    for (; *bufs != NULL; bufs++)
+        PyBuffer_Release(*bufs);
+}
+
 static PyObject *run(PyObject *args, const char *fmt, int itemsize)
 {
     Py_buffer consts, grav, q, dq, ddq, out;
@@ -159,12 +166,7 @@ static PyObject *run(PyObject *args, const char *fmt, int itemsize)
     result = Py_NewRef(Py_None);
 done:
     free(work);
-    PyBuffer_Release(&consts);
-    PyBuffer_Release(&grav);
-    PyBuffer_Release(&q);
-    PyBuffer_Release(&dq);
-    PyBuffer_Release(&ddq);
-    PyBuffer_Release(&out);
+    release_buffers((Py_buffer *[]){&consts, &grav, &q, &dq, &ddq, &out, NULL});
     return result;
 }
 
@@ -218,13 +220,7 @@ static PyObject *rnea_state_gradient(PyObject *self, PyObject *args)
     result = Py_NewRef(Py_None);
 done:
     free(work);
-    PyBuffer_Release(&consts);
-    PyBuffer_Release(&grav);
-    PyBuffer_Release(&q);
-    PyBuffer_Release(&dq);
-    PyBuffer_Release(&ddq);
-    PyBuffer_Release(&G);
-    PyBuffer_Release(&h);
+    release_buffers((Py_buffer *[]){&consts, &grav, &q, &dq, &ddq, &G, &h, NULL});
     return result;
 }
 
